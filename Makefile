@@ -1,0 +1,48 @@
+# The README's commands. Every target sets up .venv (Python 3.10+) with the tested versions first.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+# Two cores are shared with the test runner: keep torch and BLAS to one thread.
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+
+.PHONY: install train test test-slow bench lint format reproduce clean
+
+$(STAMP): pyproject.toml constraints.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev,zoo]"
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+## Train GAXNet-QMIX on UAVURLLC-v0 with the defaults of zoo_configs/gaxnet_qmix.yml (RL Zoo layout under logs/).
+train: $(STAMP)
+	$(PY) -m sb3_gaxnet.train --algo gaxnet_qmix --env UAVURLLC-v0 --progress -f logs $(ARGS)
+
+## The default test suite (fast); `make test-slow` runs the learning checks.
+test: $(STAMP)
+	$(PY) -m pytest -q $(ARGS)
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow $(ARGS)
+
+## Throughput benchmarks (results go in the README).
+bench: $(STAMP)
+	$(PY) -m sb3_gaxnet.bench $(ARGS)
+
+## The paper's evaluation: every learner x 5 seeds at the paper's budget, then tables and figures.
+reproduce: $(STAMP)
+	$(PY) -m sb3_gaxnet.benchmark $(ARGS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: $(STAMP)
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
+
+clean:
+	rm -rf build dist *.egg-info .pytest_cache .ruff_cache
