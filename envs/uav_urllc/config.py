@@ -180,18 +180,18 @@ class UAVURLLCConfig:
     @property
     def snr_kwargs(self) -> dict:
         """Keyword arguments of :func:`uav_urllc.channel.snr_db` for this link."""
-        return dict(
-            tx_power_dbm=self.tx_power_dbm,
-            noise_power_dbm=self.noise_power_dbm,
-            excess_loss_db=self.excess_loss_db,
-            altitude=self.altitude,
-            carrier_hz=self.carrier_hz,
-            a=self.los_a,
-            b=self.los_b,
-            eta_los_db=self.eta_los_db,
-            eta_nlos_db=self.eta_nlos_db,
-            speed_of_light=self.speed_of_light,
-        )
+        return {
+            "tx_power_dbm": self.tx_power_dbm,
+            "noise_power_dbm": self.noise_power_dbm,
+            "excess_loss_db": self.excess_loss_db,
+            "altitude": self.altitude,
+            "carrier_hz": self.carrier_hz,
+            "a": self.los_a,
+            "b": self.los_b,
+            "eta_los_db": self.eta_los_db,
+            "eta_nlos_db": self.eta_nlos_db,
+            "speed_of_light": self.speed_of_light,
+        }
 
     @cached_property
     def urllc_range(self) -> float:
