@@ -45,6 +45,20 @@ def test_spaces_and_constructor_keywords():
         gym.make("UAVURLLC-v0", n_uav=3)
 
 
+@pytest.mark.parametrize("n_uavs", [1, 2, 5, 16])
+def test_joint_env_for_any_number_of_uavs(n_uavs):
+    env = gym.make("UAVURLLC-v0", n_uavs=n_uavs, init="perimeter")
+    obs, _ = env.reset(seed=n_uavs)
+    for _ in range(20):
+        obs, _, _, truncated, _ = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+    assert truncated
+    pz = uav_urllc_v0.parallel_env(n_uavs=n_uavs, init="random")
+    observations, _ = pz.reset(seed=0)
+    assert all(pz.observation_space(agent).contains(o) for agent, o in observations.items())
+    assert pz.state_space.contains(pz.state())
+
+
 def test_single_env_spaces_and_truncation():
     env = gym.make("UAVURLLCSingle-v0")
     obs, _ = env.reset(seed=0)

@@ -8,18 +8,25 @@ from gymnasium import spaces
 from uav_urllc.config import UAVURLLCConfig
 
 
+def _own_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    # position in [0, L], vector to the target in [-L, L], its length in [0, 1.5 L]; at t and t - 1
+    unit = 1.0 if config.normalize_obs else config.grid_size
+    return np.array([0, 0, -1, -1, 0] * 2) * unit, np.array([1, 1, 1, 1, 1.5] * 2) * unit
+
+
+def _pair_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    # e l^{n,m} in [-L, L] and e d^{n,m} in [0, 1.5 L]
+    unit = 1.0 if config.normalize_obs else config.grid_size
+    return np.array([-1, -1, 0]) * unit, np.array([1, 1, 1.5]) * unit
+
+
 def flat_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of the flat per-agent observation o^n_t (spec section 5), in observation units."""
-    unit = 1.0 if config.normalize_obs else config.grid_size
-    # own: position in [0, L], vector to target in [-L, L], distance in [0, 1.5 L]; twice (t, t - 1).
-    own_low = np.array([0, 0, -1, -1, 0] * 2) * unit
-    own_high = np.array([1, 1, 1, 1, 1.5] * 2) * unit
-    # per other agent: e * l^{n,m} in [-L, L], e * d^{n,m} in [0, 1.5 L], and the flag e in {0, 1}.
-    pair_low = np.array([-unit, -unit, 0.0, 0.0])
-    pair_high = np.array([unit, unit, 1.5 * unit, 1.0])
-    n_others = config.n_uavs - 1
-    low = np.concatenate([own_low, np.tile(pair_low, n_others)]).astype(np.float32)
-    high = np.concatenate([own_high, np.tile(pair_high, n_others)]).astype(np.float32)
+    own_low, own_high = _own_bounds(config)
+    pair_low, pair_high = _pair_bounds(config)
+    n_others = config.n_uavs - 1  # each other agent adds its pair features and the flag e in {0, 1}
+    low = np.concatenate([own_low, np.tile([*pair_low, 0.0], n_others)]).astype(np.float32)
+    high = np.concatenate([own_high, np.tile([*pair_high, 1.0], n_others)]).astype(np.float32)
     return low, high
 
 
@@ -31,8 +38,8 @@ def flat_observation_space(config: UAVURLLCConfig) -> spaces.Box:
 
 def own_observation_space(config: UAVURLLCConfig) -> spaces.Box:
     """``Box(10)`` of one agent's own features (the single-UAV face)."""
-    low, high = flat_bounds(config)
-    return spaces.Box(low[: config.own_dim], high[: config.own_dim], dtype=np.float32)
+    low, high = _own_bounds(config)
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 def state_space(config: UAVURLLCConfig) -> spaces.Box:
@@ -46,18 +53,17 @@ def state_space(config: UAVURLLCConfig) -> spaces.Box:
 
 def joint_observation_space(config: UAVURLLCConfig) -> spaces.Dict:
     """The ``Dict`` joint observation of ``spec/gaxnet.md`` section 1."""
-    n, d_own, d_pair = config.n_uavs, config.own_dim, config.pair_dim
-    low, high = flat_bounds(config)
-    pair_low = low[d_own : d_own + d_pair]
-    pair_high = high[d_own : d_own + d_pair]
+    n = config.n_uavs
+    own_low, own_high = _own_bounds(config)
+    pair_low, pair_high = _pair_bounds(config)
+
+    def box(low: np.ndarray, high: np.ndarray, shape: tuple[int, ...]) -> spaces.Box:
+        return spaces.Box(np.broadcast_to(low, shape).astype(np.float32), np.broadcast_to(high, shape).astype(np.float32))
+
     return spaces.Dict(
         {
-            "own": spaces.Box(np.tile(low[:d_own], (n, 1)), np.tile(high[:d_own], (n, 1)), dtype=np.float32),
-            "others": spaces.Box(
-                np.broadcast_to(pair_low, (n, n - 1, d_pair)).copy(),
-                np.broadcast_to(pair_high, (n, n - 1, d_pair)).copy(),
-                dtype=np.float32,
-            ),
+            "own": box(own_low, own_high, (n, config.own_dim)),
+            "others": box(pair_low, pair_high, (n, n - 1, config.pair_dim)),
             "observable": spaces.Box(0.0, 1.0, shape=(n, n - 1), dtype=np.float32),
             "state": state_space(config),
         }

@@ -1,0 +1,153 @@
+"""Episode replay buffer for recurrent multi-agent Q-learning (PyMARL's, in SB3's shape)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+
+
+class EpisodeBatch(NamedTuple):
+    """``batch_size`` whole episodes padded to T steps (T + 1 observation rows).
+
+    ``observations[key]``: ``(B, T + 1, ...)``, row t the observation before step t, row T' the
+    final observation of an episode of length T'; ``actions (B, T, N)``; ``rewards``, ``terminated``
+    and ``mask`` (1 on real steps, 0 on padding): ``(B, T, 1)``.
+    """
+
+    observations: dict[str, th.Tensor]
+    actions: th.Tensor
+    rewards: th.Tensor
+    terminated: th.Tensor
+    mask: th.Tensor
+
+
+class EpisodeReplayBuffer:
+    """Replay memory of whole episodes, preallocated; capacity and batches count episodes.
+
+    Steps arrive batched over ``n_envs`` environments (:meth:`add`); an environment's episode is
+    stored when it ends, and the oldest episode is overwritten once the buffer is full.
+
+    :param buffer_size: capacity in episodes
+    :param observation_space: the joint ``Dict`` observation space
+    :param action_space: ``MultiDiscrete([A] * N)``
+    :param max_episode_steps: the longest episode T (rows are T + 1 observations)
+    :param n_envs: environments stepping in parallel
+    :param device: where sampled batches go
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.MultiDiscrete,
+        max_episode_steps: int,
+        n_envs: int = 1,
+        device: th.device | str = "cpu",
+    ) -> None:
+        if buffer_size < 1:
+            raise ValueError(f"buffer_size must be >= 1 episode, got {buffer_size}")
+        if buffer_size < n_envs:
+            raise ValueError(f"buffer_size must hold at least n_envs={n_envs} episodes, got {buffer_size}")
+        self.buffer_size, self.max_episode_steps, self.n_envs = buffer_size, max_episode_steps, n_envs
+        self.device = th.device(device)
+        self.obs_shapes = {key: space.shape for key, space in observation_space.spaces.items()}
+        self.n_agents = len(action_space.nvec)
+        steps = max_episode_steps
+        self.observations = {
+            key: np.zeros((buffer_size, steps + 1, *shape), np.float32) for key, shape in self.obs_shapes.items()
+        }
+        self.actions = np.zeros((buffer_size, steps, self.n_agents), np.int64)
+        self.rewards = np.zeros((buffer_size, steps), np.float32)
+        self.terminated = np.zeros((buffer_size, steps), np.float32)
+        self.lengths = np.zeros(buffer_size, np.int64)
+        self.pos, self.full = 0, False
+        # Episodes in progress, one per environment.
+        self._obs = {key: np.zeros((n_envs, steps + 1, *shape), np.float32) for key, shape in self.obs_shapes.items()}
+        self._actions = np.zeros((n_envs, steps, self.n_agents), np.int64)
+        self._rewards = np.zeros((n_envs, steps), np.float32)
+        self._terminated = np.zeros((n_envs, steps), np.float32)
+        self._t = np.zeros(n_envs, np.int64)
+
+    @property
+    def n_episodes(self) -> int:
+        """Number of complete episodes stored."""
+        return self.buffer_size if self.full else self.pos
+
+    def size(self) -> int:
+        return self.n_episodes
+
+    def discard_in_progress(self) -> None:
+        """Forget the episodes in progress (after the environments were reset from outside)."""
+        self._t[:] = 0
+
+    def add(
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        dones: np.ndarray,
+    ) -> None:
+        """Record one step of every environment.
+
+        :param obs: observations before the step, ``(n_envs, ...)`` per key
+        :param next_obs: observations after it (the final observation where the episode ended)
+        :param actions: ``(n_envs, N)``
+        :param rewards: ``(n_envs,)``
+        :param terminated: true termination (not a time limit), ``(n_envs,)``
+        :param dones: the episode ended (terminated or truncated), ``(n_envs,)``
+        """
+        envs, t = np.arange(self.n_envs), self._t
+        if np.any(t >= self.max_episode_steps):
+            raise ValueError(
+                f"an episode ran past max_episode_steps={self.max_episode_steps}; give the env a time limit "
+                "(or a max_episode_steps attribute) that matches its longest episode"
+            )
+        for key, value in obs.items():
+            self._obs[key][envs, t] = value
+        self._actions[envs, t] = actions
+        self._rewards[envs, t] = rewards
+        self._terminated[envs, t] = terminated
+        self._t += 1
+        done = np.flatnonzero(dones)
+        if done.size:
+            for key, value in next_obs.items():
+                self._obs[key][done, self._t[done]] = np.asarray(value)[done]
+            self._store(done)
+
+    def _store(self, envs: np.ndarray) -> None:
+        slots = (self.pos + np.arange(envs.size)) % self.buffer_size
+        lengths = self._t[envs]
+        rows = np.arange(self.max_episode_steps + 1)
+        keep_obs = (rows[None, :] <= lengths[:, None]).astype(np.float32)  # zero the padding rows
+        keep = keep_obs[:, :-1]
+        for key in self.observations:
+            shape = (envs.size, self.max_episode_steps + 1) + (1,) * len(self.obs_shapes[key])
+            self.observations[key][slots] = self._obs[key][envs] * keep_obs.reshape(shape)
+        self.actions[slots] = self._actions[envs] * keep[..., None].astype(np.int64)
+        self.rewards[slots] = self._rewards[envs] * keep
+        self.terminated[slots] = self._terminated[envs] * keep
+        self.lengths[slots] = lengths
+        self._t[envs] = 0
+        self.full = self.full or self.pos + envs.size >= self.buffer_size
+        self.pos = (self.pos + envs.size) % self.buffer_size
+
+    def sample(self, batch_size: int) -> EpisodeBatch:
+        """``batch_size`` distinct episodes, uniformly, trimmed to the longest one among them."""
+        if batch_size > self.n_episodes:
+            raise ValueError(f"cannot sample {batch_size} episodes from a buffer holding {self.n_episodes}")
+        index = np.random.choice(self.n_episodes, batch_size, replace=False)
+        steps = int(self.lengths[index].max())
+        to_tensor = lambda array: th.as_tensor(array, device=self.device)  # noqa: E731
+        mask = (np.arange(steps)[None, :] < self.lengths[index, None]).astype(np.float32)
+        return EpisodeBatch(
+            observations={key: to_tensor(value[index, : steps + 1]) for key, value in self.observations.items()},
+            actions=to_tensor(self.actions[index, :steps]),
+            rewards=to_tensor(self.rewards[index, :steps, None]),
+            terminated=to_tensor(self.terminated[index, :steps, None]),
+            mask=to_tensor(mask[..., None]),
+        )

@@ -1,0 +1,521 @@
+"""GAXNetQMIX: episode Q-learning of recurrent multi-agent utilities with a monotonic mixer."""
+
+from __future__ import annotations
+
+import io
+import pathlib
+from collections import deque
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_pkl
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
+from stable_baselines3.common.utils import LinearSchedule, polyak_update, safe_mean, should_collect_more_steps
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_gaxnet.common.buffers import EpisodeBatch, EpisodeReplayBuffer
+from sb3_gaxnet.common.mixers import MIXERS
+from sb3_gaxnet.common.save_util import atomic_save
+from sb3_gaxnet.common.spaces import JointSpaces
+from sb3_gaxnet.gaxnet_qmix.policies import AttentionPolicy, GAXNetPolicy, MultiAgentQPolicy, RNNPolicy
+
+SelfGAXNetQMIX = TypeVar("SelfGAXNetQMIX", bound="GAXNetQMIX")
+
+#: Per-slot info keys of the UAV task summarised per episode under ``rollout/`` (when present).
+TASK_METRICS = ("collisions", "n_in_range", "latency_ok", "reliability_ok", "latency_s")
+
+
+class GAXNetQMIX(OffPolicyAlgorithm):
+    """GAXNet-QMIX: recurrent agents that attend to their neighbours and exchange attention weights
+    (semantic representations), trained with a monotonic QMIX mixer for centralised training and
+    decentralised execution.
+
+    Paper: "Attention-based Reinforcement Learning for Real-Time UAV Semantic Communication",
+    Yun et al. (2021), https://arxiv.org/abs/2105.10716; the mixer and the learning rule are
+    PyMARL's QMIX (Rashid et al. 2018, https://arxiv.org/abs/1803.11485). The reading implemented
+    here is ``spec/gaxnet.md``.
+
+    Works on any env with the joint observation contract (:mod:`sb3_gaxnet.common.spaces`): the
+    UAV task ``UAVURLLC-v0``, or a PettingZoo parallel env wrapped by ``PettingZooJointEnv``.
+    The env may be the only positional argument (``GAXNetQMIX("UAVURLLC-v0")``, default policy)
+    or follow SB3's order (``GAXNetQMIX("RNNPolicy", env)``): a first argument that is not a
+    policy alias or class is taken as the env when ``env`` is not given.
+
+    **Units.** ``buffer_size`` and ``batch_size`` count *episodes*; ``target_update_interval``
+    counts episodes too; ``learning_starts`` and ``total_timesteps`` count environment steps
+    (one step of all agents). Training starts once the buffer holds ``batch_size`` episodes.
+    With ``train_freq=(1, "episode")`` one rollout is one episode per environment (the paper's
+    "iteration"), followed by ``gradient_steps`` updates on batches of whole episodes.
+
+    :param policy: ``"GAXNetPolicy"`` (default), ``"AttentionPolicy"``, ``"RNNPolicy"`` or a policy class
+    :param env: the environment: an id, a Gymnasium env, or a ``VecEnv`` (the batched
+        ``uav_urllc.make_uav_vec_env(n_envs)`` is the fast path)
+    :param learning_rate: Adam learning rate, or a schedule of the remaining progress (paper: 8e-4 for GAXNet)
+    :param buffer_size: replay capacity in episodes
+    :param learning_starts: environment steps of uniformly random actions before the policy acts
+    :param batch_size: episodes per gradient step (paper: 64)
+    :param tau: target update coefficient: 1 for a hard copy, < 1 for Polyak averaging
+    :param gamma: discount factor
+    :param train_freq: collect this many steps or episodes between trainings, e.g. ``(1, "episode")``
+    :param gradient_steps: gradient steps after each rollout (-1: as many as environment steps)
+    :param target_update_interval: update the target networks every this many episodes
+    :param exploration_fraction: fraction of the run over which epsilon falls from initial to final
+    :param exploration_initial_eps: initial epsilon of the per-agent epsilon-greedy exploration
+    :param exploration_final_eps: final epsilon
+    :param max_grad_norm: gradient-norm clipping
+    :param mixer: ``"qmix"`` (monotonic mixing), ``"vdn"`` (sum) or ``None`` (independent learners)
+    :param mixer_kwargs: ``embed_dim`` (32) and ``hypernet_dim`` (64) of the QMIX mixer
+    :param td_lambda: lambda of TD(lambda) targets; 0 gives one-step targets
+    :param double_q: pick the next action with the online network (double Q-learning)
+    :param stats_window_size: episodes averaged in the ``rollout/`` logs
+    :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
+    :param policy_kwargs: policy arguments (``hidden_dim``, ``attention_dim``, ``sr_mode``,
+        ``share_parameters``, ``last_action``, ``optimizer_kwargs``)
+    :param verbose: 0 silent, 1 info, 2 debug
+    :param seed: seed of the random generators
+    :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "GAXNetPolicy": GAXNetPolicy,
+        "AttentionPolicy": AttentionPolicy,
+        "RNNPolicy": RNNPolicy,
+    }
+    default_policy: ClassVar[str] = "GAXNetPolicy"
+    policy: MultiAgentQPolicy
+    replay_buffer: EpisodeReplayBuffer  # type: ignore[assignment]
+    exploration_schedule: Schedule
+
+    def __init__(
+        self,
+        policy: str | type[MultiAgentQPolicy] | GymEnv | None = None,
+        env: GymEnv | str | None = None,
+        learning_rate: float | Schedule = 8e-4,
+        buffer_size: int = 5000,
+        learning_starts: int = 0,
+        batch_size: int = 64,
+        tau: float = 1.0,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = (1, "episode"),
+        gradient_steps: int = 1,
+        target_update_interval: int = 200,
+        exploration_fraction: float = 0.2,
+        exploration_initial_eps: float = 0.3,
+        exploration_final_eps: float = 0.05,
+        max_grad_norm: float = 10.0,
+        mixer: str | None = "qmix",
+        mixer_kwargs: dict[str, Any] | None = None,
+        td_lambda: float = 0.0,
+        double_q: bool = True,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        policy, env = self._split_policy_and_env(policy, env)
+        if policy_kwargs and {"mixer", "mixer_kwargs"} & set(policy_kwargs):
+            raise ValueError("pass mixer and mixer_kwargs to the algorithm, not in policy_kwargs")
+        if mixer not in MIXERS:
+            raise ValueError(f"mixer must be one of {MIXERS}, got {mixer!r}")
+        if not 0.0 <= td_lambda <= 1.0:
+            raise ValueError(f"td_lambda must be in [0, 1], got {td_lambda}")
+        if not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau}")
+        if target_update_interval < 1:
+            raise ValueError(f"target_update_interval must be >= 1 episode, got {target_update_interval}")
+        if batch_size < 1 or buffer_size < batch_size:
+            raise ValueError(f"need 1 <= batch_size <= buffer_size (in episodes), got {batch_size} and {buffer_size}")
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=None,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            support_multi_env=True,
+        )
+        self.target_update_interval = target_update_interval
+        self.exploration_fraction = exploration_fraction
+        self.exploration_initial_eps = exploration_initial_eps
+        self.exploration_final_eps = exploration_final_eps
+        self.max_grad_norm = max_grad_norm
+        self.mixer = mixer
+        self.mixer_kwargs = mixer_kwargs or {}
+        self.td_lambda = td_lambda
+        self.double_q = double_q
+        self.exploration_rate = exploration_initial_eps
+        self.max_episode_steps: int | None = None
+        self._last_target_update = 0
+        self._rnn_state: tuple[np.ndarray, ...] | None = None
+        if self.env is not None:
+            self._check_env(self.env)
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def _split_policy_and_env(cls, policy, env):
+        """Allow the env as the only positional argument (see the class docstring)."""
+        if policy is None:
+            return cls.default_policy, env
+        is_policy = (isinstance(policy, str) and policy in cls.policy_aliases) or (
+            isinstance(policy, type) and issubclass(policy, BasePolicy)
+        )
+        if is_policy:
+            return policy, env
+        if env is None:
+            if isinstance(policy, str) and policy.endswith("Policy"):
+                raise ValueError(f"unknown policy {policy!r}; choose one of {sorted(cls.policy_aliases)} or a policy class")
+            return cls.default_policy, policy
+        raise ValueError(f"policy must be one of {sorted(cls.policy_aliases)} or a policy class, got {policy!r}")
+
+    def _check_env(self, env: VecEnv) -> None:
+        JointSpaces.from_spaces(env.observation_space, env.action_space, type(self).__name__)
+        if isinstance(env, VecNormalize):
+            raise ValueError(f"{type(self).__name__} does not support VecNormalize; normalise inside the env instead")
+
+    @staticmethod
+    def _infer_max_episode_steps(env: VecEnv) -> int:
+        for getter in (
+            lambda: env.get_attr("max_episode_steps")[0],
+            lambda: env.get_attr("spec")[0].max_episode_steps,
+        ):
+            try:
+                value = getter()
+            except AttributeError:
+                continue
+            if isinstance(value, int) and value > 0:
+                return value
+        raise ValueError(
+            "cannot find the episode length of the env: give it a time limit (gym.make(..., max_episode_steps=T)) "
+            "or a max_episode_steps attribute"
+        )
+
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.policy_kwargs = {**self.policy_kwargs, "mixer": self.mixer, "mixer_kwargs": self.mixer_kwargs}
+        self.policy = self.policy_class(self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs)
+        self.policy = self.policy.to(self.device)
+        if self.env is not None:
+            self.max_episode_steps = self._infer_max_episode_steps(self.env)
+        if self.replay_buffer is None and self.max_episode_steps is not None:
+            self.replay_buffer = self._make_replay_buffer()
+        self._convert_train_freq()
+        self._create_aliases()
+        self.exploration_schedule = LinearSchedule(
+            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+
+    def _make_replay_buffer(self) -> EpisodeReplayBuffer:
+        return EpisodeReplayBuffer(
+            self.buffer_size,
+            self.observation_space,  # type: ignore[arg-type]
+            self.action_space,  # type: ignore[arg-type]
+            max_episode_steps=self.max_episode_steps,  # type: ignore[arg-type]
+            n_envs=self.n_envs,
+            device=self.device,
+        )
+
+    def _create_aliases(self) -> None:
+        self.q_net = self.policy.q_net
+        self.q_net_target = self.policy.q_net_target
+        self.mixer_net = self.policy.mixer
+        self.mixer_net_target = self.policy.mixer_target
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset)
+        self._check_env(self.env)  # type: ignore[arg-type]
+        self.max_episode_steps = self._infer_max_episode_steps(self.env)  # type: ignore[arg-type]
+        if self.replay_buffer is None or self.replay_buffer.max_episode_steps != self.max_episode_steps:
+            self.replay_buffer = self._make_replay_buffer()
+        self._rnn_state = None
+
+    # ------------------------------------------------------------------ acting
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Actions and the next recurrent state; epsilon-greedy per agent unless ``deterministic``.
+
+        :param observation: the joint observation (batched over environments or not)
+        :param state: the recurrent state returned by the previous call (None: episode start)
+        :param episode_start: ``(n_envs,)`` booleans; where true the state is reset first
+        :param deterministic: greedy actions
+        """
+        return self.policy.act(observation, state, episode_start, 0.0 if deterministic else self.exploration_rate)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        resets_env = reset_num_timesteps or self._last_obs is None
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        if resets_env:
+            self.replay_buffer.discard_in_progress()
+            self._rnn_state = None
+            self._last_target_update = self._episode_num
+        self._task_stats = {key: deque(maxlen=self._stats_window_size) for key in TASK_METRICS}
+        self._episode_sums = {key: np.zeros(self.n_envs) for key in (*TASK_METRICS, "finite_latency", "slots")}
+        return total_timesteps, callback
+
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        train_freq: TrainFreq,
+        replay_buffer: ReplayBuffer,
+        action_noise: ActionNoise | None = None,
+        learning_starts: int = 0,
+        log_interval: int | None = None,
+    ) -> RolloutReturn:
+        """Step all environments with the recurrent policy and store whole episodes."""
+        buffer: EpisodeReplayBuffer = replay_buffer  # type: ignore[assignment]
+        self.policy.set_training_mode(False)
+        n_steps, n_episodes = 0, 0
+        callback.on_rollout_start()
+        while should_collect_more_steps(train_freq, n_steps, n_episodes):
+            epsilon = 1.0 if self.num_timesteps < learning_starts else self.exploration_rate
+            actions, self._rnn_state = self.policy.act(self._last_obs, self._rnn_state, self._last_episode_starts, epsilon)
+            new_obs, rewards, dones, infos = env.step(actions)
+            self.num_timesteps += env.num_envs
+            n_steps += 1
+
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return RolloutReturn(n_steps * env.num_envs, n_episodes, continue_training=False)
+
+            self._update_info_buffer(infos, dones)
+            self._update_task_stats(infos, dones)
+            next_obs = {key: np.array(value, copy=True) for key, value in new_obs.items()}
+            truncated = np.array([info.get("TimeLimit.truncated", False) for info in infos])
+            for i in np.flatnonzero(dones):
+                for key, value in infos[i]["terminal_observation"].items():
+                    next_obs[key][i] = value
+            buffer.add(self._last_obs, next_obs, actions, rewards, dones & ~truncated, dones)  # type: ignore[arg-type]
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+
+            self._update_current_progress_remaining(self.num_timesteps, self._total_timesteps)
+            self._on_step()
+            for _ in np.flatnonzero(dones):
+                n_episodes += 1
+                self._episode_num += 1
+                if log_interval is not None and self._episode_num % log_interval == 0:
+                    self.dump_logs()
+        callback.on_rollout_end()
+        return RolloutReturn(n_steps * env.num_envs, n_episodes, continue_training=True)
+
+    def _update_task_stats(self, infos: list[dict[str, Any]], dones: np.ndarray) -> None:
+        """Per-episode task metrics of the UAV task (skipped for envs whose infos lack them).
+
+        Per episode: collisions (sum over slots); the fractions of slots with the user within URLLC
+        range of some UAV, within the latency budget, and at the target error rate; the mean
+        latency over the slots where it is finite.
+        """
+        if not infos or any(key not in infos[0] for key in TASK_METRICS):
+            return
+        latency = np.array([info["latency_s"] for info in infos], dtype=np.float64)
+        finite = np.isfinite(latency)
+        step = {
+            "collisions": [info["collisions"] for info in infos],
+            "n_in_range": [info["n_in_range"] > 0 for info in infos],
+            "latency_ok": [info["latency_ok"] for info in infos],
+            "reliability_ok": [info["reliability_ok"] for info in infos],
+            "latency_s": np.where(finite, latency, 0.0),
+            "finite_latency": finite,
+            "slots": np.ones(len(infos)),
+        }
+        for key, value in step.items():
+            self._episode_sums[key] += np.asarray(value, dtype=np.float64)
+        for i in np.flatnonzero(dones):
+            sums = {key: value[i] for key, value in self._episode_sums.items()}
+            self._task_stats["collisions"].append(sums["collisions"])
+            for key in ("n_in_range", "latency_ok", "reliability_ok"):
+                self._task_stats[key].append(sums[key] / sums["slots"])
+            if sums["finite_latency"] > 0:
+                self._task_stats["latency_s"].append(sums["latency_s"] / sums["finite_latency"])
+            for value in self._episode_sums.values():
+                value[i] = 0.0
+
+    def _on_step(self) -> None:
+        self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
+        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+
+    def dump_logs(self) -> None:
+        names = {
+            "collisions": "rollout/ep_collisions_mean",
+            "n_in_range": "rollout/ep_in_range_frac",
+            "latency_ok": "rollout/ep_latency_ok_frac",
+            "reliability_ok": "rollout/ep_reliability_ok_frac",
+            "latency_s": "rollout/ep_latency_mean_us",
+        }
+        for key, name in names.items():
+            if self._task_stats[key]:
+                value = safe_mean(list(self._task_stats[key]))
+                self.logger.record(name, value * 1e6 if key == "latency_s" else value)
+        super().dump_logs()
+
+    # ------------------------------------------------------------------ training
+    def train(self, gradient_steps: int, batch_size: int) -> None:
+        if self.replay_buffer.n_episodes < batch_size:
+            return
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        stats: dict[str, list[float]] = {
+            "loss": [],
+            "q_taken_mean": [],
+            "target_mean": [],
+            "td_error_abs": [],
+            "grad_norm": [],
+        }
+        for _ in range(gradient_steps):
+            batch = self.replay_buffer.sample(batch_size)
+            loss, step_stats = self._loss(batch)
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            parameters = [*self.q_net.parameters(), *self.mixer_net.parameters()]
+            grad_norm = th.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
+            self.policy.optimizer.step()
+            for key, value in {**step_stats, "loss": loss.item(), "grad_norm": grad_norm.item()}.items():
+                stats[key].append(value)
+        self._n_updates += gradient_steps
+        self._maybe_update_target()
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in stats.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+
+    def _maybe_update_target(self) -> None:
+        """Every ``target_update_interval`` episodes: copy (tau = 1) or average (tau < 1) into the targets."""
+        if self._episode_num - self._last_target_update >= self.target_update_interval:
+            polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
+            polyak_update(self.mixer_net.parameters(), self.mixer_net_target.parameters(), self.tau)
+            self._last_target_update = self._episode_num
+
+    def _loss(self, batch: EpisodeBatch) -> tuple[th.Tensor, dict[str, float]]:
+        """Masked mean squared TD error of the mixed value over a batch of episodes (spec section 4)."""
+        obs, actions = batch.observations, batch.actions
+        q = self.q_net.unroll(obs, actions)  # (B, T+1, N, A)
+        q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
+        with th.no_grad():
+            target_q = self.q_net_target.unroll(obs, actions)[:, 1:]
+            chooser = q.detach()[:, 1:] if self.double_q else target_q
+            if "action_mask" in obs:
+                chooser = chooser.masked_fill(obs["action_mask"][:, 1:] <= 0, -th.inf)
+            next_q = target_q.gather(-1, chooser.argmax(dim=-1, keepdim=True)).squeeze(-1)  # (B, T, N)
+            next_value = self.mixer_net_target(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
+            targets = self._td_targets(batch, next_value)
+        q_tot = self.mixer_net(q_taken, obs["state"][:, :-1])
+        mask = batch.mask.expand_as(q_tot)
+        td_error = (q_tot - targets) * mask
+        loss = (td_error**2).sum() / mask.sum()
+        n_real = mask.sum().item()
+        stats = {
+            "q_taken_mean": float((q_tot * mask).sum().item() / n_real),
+            "target_mean": float((targets * mask).sum().item() / n_real),
+            "td_error_abs": float(td_error.abs().sum().item() / n_real),
+        }
+        return loss, stats
+
+    def _td_targets(self, batch: EpisodeBatch, next_value: th.Tensor) -> th.Tensor:
+        """y_t = r_t + gamma (1 - terminated_t) [(1 - lambda) V'(t+1) + lambda y_{t+1}], with y_T = V'(T).
+
+        ``next_value[:, t]`` is the target mixer's value of the observation after step t; with
+        lambda = 0 these are one-step targets. A time-limit end is not terminal: it bootstraps.
+        """
+        not_done = 1.0 - batch.terminated
+        if self.td_lambda == 0.0:
+            return batch.rewards + self.gamma * not_done * next_value
+        steps = next_value.shape[1]
+        targets = th.zeros_like(next_value)
+        running = next_value[:, -1]
+        for t in reversed(range(steps)):
+            # at the last real step of an episode (the next step is padding) the blend is V'(t+1)
+            continues = batch.mask[:, t + 1] if t + 1 < steps else th.zeros_like(batch.mask[:, t])
+            blend = next_value[:, t] + self.td_lambda * continues * (running - next_value[:, t])
+            running = batch.rewards[:, t] + self.gamma * not_done[:, t] * blend
+            targets[:, t] = running
+        return targets
+
+    # ------------------------------------------------------------------ saving
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "q_net",
+            "q_net_target",
+            "mixer_net",
+            "mixer_net_target",
+            "_rnn_state",
+            "_task_stats",
+            "_episode_sums",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer"], []
+
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase, exclude=None, include=None) -> None:
+        """SB3's ``save``, atomically: a failed save leaves the previous file at ``path`` intact."""
+        parent_save = super().save
+        atomic_save(path, lambda target: parent_save(target, exclude, include), "zip")
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """Pickle the episode replay buffer (atomically, as :meth:`save`)."""
+        atomic_save(path, super().save_replay_buffer, "pkl")
+
+    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
+        """Load an episode replay buffer saved with :meth:`save_replay_buffer` (episodes in progress are dropped)."""
+        buffer = load_from_pkl(path, self.verbose)
+        if not isinstance(buffer, EpisodeReplayBuffer):
+            raise TypeError(f"expected an EpisodeReplayBuffer in {path}, got {type(buffer).__name__}")
+        buffer.device = self.device
+        buffer.discard_in_progress()
+        self.replay_buffer = buffer
+
+    def learn(
+        self: SelfGAXNetQMIX,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "GAXNetQMIX",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfGAXNetQMIX:
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+
+class QMIX(GAXNetQMIX):
+    """QMIX (Rashid et al. 2018, https://arxiv.org/abs/1803.11485): :class:`GAXNetQMIX` with PyMARL's
+    recurrent agent (``RNNPolicy``) as the default policy; the paper's baseline."""
+
+    default_policy: ClassVar[str] = "RNNPolicy"

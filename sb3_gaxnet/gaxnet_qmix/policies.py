@@ -1,0 +1,430 @@
+"""Policies of GAXNetQMIX: recurrent per-agent Q-networks with a value mixer (``spec/gaxnet.md``).
+
+* :class:`GAXNetPolicy`: attention over neighbours plus the semantic-representation (SR) exchange
+  of the GAXNet paper (section 2.1 of the spec);
+* :class:`AttentionPolicy`: the same attention without exchange (the paper's "GAXNet without
+  exchange", close to CSGA);
+* :class:`RNNPolicy`: PyMARL's QMIX agent on the flat observation (the paper's QMIX baseline).
+
+One forward is one time step for all agents at once; every agent has its own weights unless
+``share_parameters=True`` (then a one-hot agent id is appended to its input).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, keep_agents_
+from sb3_gaxnet.common.mixers import make_mixer
+from sb3_gaxnet.common.spaces import JointSpaces, pair_transpose_index
+
+State = tuple[th.Tensor, ...]
+
+
+def masked_softmax(logits: th.Tensor, mask: th.Tensor) -> th.Tensor:
+    """Softmax over the last axis restricted to ``mask == 1``; a row with no 1 is all zeros (no NaN)."""
+    weights = th.softmax(logits.masked_fill(mask <= 0, -1e9), dim=-1)
+    return weights * (mask > 0)
+
+
+class MultiAgentQNetwork(nn.Module):
+    """Per-agent recurrent utilities Q_n(tau_n, .) for N agents, batched over an agent axis.
+
+    ``forward(obs, state)`` runs one step of all agents; :meth:`local_forward` is the same step
+    given the messages each agent received, which is all an agent needs to run on its own
+    (:meth:`for_agents` keeps one agent's weights). ``message_dim`` floats go from each agent to
+    each other agent per step.
+    """
+
+    message_dim = 0
+
+    def __init__(self, joint: JointSpaces, share_parameters: bool) -> None:
+        super().__init__()
+        self.joint, self.share_parameters = joint, share_parameters
+        self.register_buffer("agent_ids", th.arange(joint.n_agents), persistent=False)
+
+    @property
+    def n_local(self) -> int:
+        """Agents this network runs (N, or fewer after :meth:`for_agents`)."""
+        return len(self.agent_ids)
+
+    def _with_agent_id(self, x: th.Tensor) -> th.Tensor:
+        if not self.share_parameters:
+            return x
+        one_hot = F.one_hot(self.agent_ids, self.joint.n_agents).to(x.dtype)
+        return th.cat([x, one_hot.expand(*x.shape[:-1], -1)], dim=-1)
+
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+        raise NotImplementedError
+
+    def receive(self, state: State) -> th.Tensor | None:
+        """The messages each agent receives this step (``None`` without exchange)."""
+        return None
+
+    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
+        """One step from each agent's own observation and received messages: ``(q (B, n, A), state, extras)``."""
+        raise NotImplementedError
+
+    def forward(self, obs: dict[str, th.Tensor], state: State):
+        return self.local_forward(obs, self.receive(state), state)
+
+    def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+        """Q-values of whole episodes from a zero state: observations ``(B, T+1, ...)`` and the actions
+        taken ``(B, T, N)`` to ``(B, T+1, N, A)``; equal to stepping :meth:`forward` through time."""
+        raise NotImplementedError
+
+    def observe_actions(self, state: State, actions: th.Tensor) -> State:
+        """Fold the actions taken into the recurrent state (for networks that read their last action)."""
+        return state
+
+    def for_agents(self, agent_ids: list[int]) -> MultiAgentQNetwork:
+        """A copy that runs only ``agent_ids``, holding only their weights (decentralised execution)."""
+        clone = copy.deepcopy(self)
+        keep_agents_(clone, list(agent_ids))
+        clone.agent_ids = th.as_tensor(list(agent_ids), device=self.agent_ids.device)
+        return clone
+
+
+class AttentionQNetwork(MultiAgentQNetwork):
+    """Attention over neighbours, optionally with GAXNet's SR exchange (``spec/gaxnet.md`` 2.1).
+
+    1. h_own = ReLU(f_own(own_n)); h_{n,m} = ReLU(f_oth(concat(own_n, others_{n,m}, e_{n,m})));
+    2. q_n = l_q(h_own), k_{n,m} = l_k(h_{n,m}), v_{n,m} = l_v(h_{n,m});
+    3. w_{n,m} = softmax over observable m of q_n . k_{n,m} / sqrt(J2);
+    4. with ``exchange``: r_{n,m} = e_{n,m} wbar^{t-1}_{m,n} (what m sent n) and
+       wbar_n = GRUCell_n(input w_n, hidden r_n), zero where e = 0; without: wbar = w;
+    5. c_n = sum_m wbar_{n,m} v_{n,m}; z_n = GRUCell(concat(h_own, c_n), z_n); Q_n = f_out(z_n).
+
+    :param hidden_dim: J1, the encoder and recurrent width (64)
+    :param attention_dim: J2, the query/key/value width (32)
+    :param exchange: exchange semantic representations (GAXNet) or not (local attention)
+    :param sr_mode: ``"vector"`` (the paper's GRUCell over the N-1 weights of an agent) or
+        ``"pairwise"`` (one scalar GRUCell shared by all pairs; works for any N)
+    """
+
+    def __init__(
+        self,
+        joint: JointSpaces,
+        share_parameters: bool = False,
+        hidden_dim: int = 64,
+        attention_dim: int = 32,
+        exchange: bool = True,
+        sr_mode: str = "vector",
+    ) -> None:
+        super().__init__(joint, share_parameters)
+        if joint.n_agents < 2:
+            raise ValueError(f"attention policies need at least 2 agents, got {joint.n_agents}; use RNNPolicy")
+        if sr_mode not in ("vector", "pairwise"):
+            raise ValueError(f"sr_mode must be 'vector' or 'pairwise', got {sr_mode!r}")
+        n, share = joint.n_agents, share_parameters
+        own_in = joint.own_dim + (n if share else 0)
+        self.exchange, self.sr_mode, self.attention_dim = exchange, sr_mode, attention_dim
+        self.message_dim = 1 if exchange else 0
+        self.f_own = AgentLinear(n, own_in, hidden_dim, share)
+        self.f_oth = AgentLinear(n, own_in + joint.pair_dim + 1, hidden_dim, share)
+        self.l_q = AgentLinear(n, hidden_dim, attention_dim, share)
+        self.l_k = AgentLinear(n, hidden_dim, attention_dim, share)
+        self.l_v = AgentLinear(n, hidden_dim, attention_dim, share)
+        if exchange:
+            if sr_mode == "vector":
+                self.sr_encoder = AgentGRUCell(n, n - 1, n - 1, share)
+            else:
+                self.sr_encoder = AgentGRUCell(n, 1, 1, share=True)
+        self.rnn = AgentGRUCell(n, hidden_dim + attention_dim, hidden_dim, share)
+        self.f_out = AgentLinear(n, hidden_dim, joint.n_actions, share)
+        self.hidden_dim = hidden_dim
+        self.register_buffer("transpose_index", th.as_tensor(pair_transpose_index(n)), persistent=False)
+
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+        z = th.zeros(batch_size, self.n_local, self.hidden_dim, device=device)
+        if not self.exchange:
+            return (z,)
+        return z, th.zeros(batch_size, self.n_local, self.joint.n_agents - 1, device=device)
+
+    def receive(self, state: State) -> th.Tensor | None:
+        if not self.exchange:
+            return None
+        sent = state[1]  # wbar^{t-1}: (B, N, N-1), entry (m, k) is what m sent its k-th other agent
+        return sent.reshape(sent.shape[0], -1)[:, self.transpose_index].reshape(sent.shape)
+
+    def _encode(self, obs: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Steps 1-3, which need no recurrent state: h_own (.., n, J1), values (.., n, N-1, J2), w (.., n, N-1)."""
+        own = self._with_agent_id(obs["own"])
+        observable = obs["observable"]
+        h_own = F.relu(self.f_own(own))
+        pairs = th.cat([own.unsqueeze(-2).expand(*observable.shape, -1), obs["others"], observable.unsqueeze(-1)], -1)
+        h_pairs = F.relu(self.f_oth(pairs))
+        query, keys = self.l_q(h_own), self.l_k(h_pairs)
+        logits = (keys @ query.unsqueeze(-1)).squeeze(-1) / math.sqrt(self.attention_dim)
+        return h_own, self.l_v(h_pairs), masked_softmax(logits, observable)
+
+    def _recur(self, h_own, values, weights, observable, received, state: State) -> State:
+        """Steps 4-5: the SR exchange and the recurrent head; returns the next state (z[, wbar])."""
+        if self.exchange:
+            incoming = observable * received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
+            if self.sr_mode == "vector":
+                sr = self.sr_encoder(weights, incoming)
+            else:
+                sr = self.sr_encoder(weights.unsqueeze(-1), incoming.unsqueeze(-1)).squeeze(-1)
+            sr = sr * observable
+        else:
+            sr = weights
+        message = (sr.unsqueeze(-1) * values).sum(dim=-2)  # c_n = sum_m wbar_{n,m} v_{n,m}
+        z = self.rnn(th.cat([h_own, message], dim=-1), state[0])
+        return (z, sr) if self.exchange else (z,)
+
+    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
+        h_own, values, weights = self._encode(obs)
+        state = self._recur(h_own, values, weights, obs["observable"], received, state)
+        return self.f_out(state[0]), state, {"attention": weights, "sr": state[-1] if self.exchange else weights}
+
+    def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+        batch, rows = observations["own"].shape[:2]
+        flat = {key: value.flatten(0, 1) for key, value in observations.items()}
+        h_own, values, weights = (x.unflatten(0, (batch, rows)) for x in self._encode(flat))
+        observable = observations["observable"]
+        state = self.initial_state(batch, observable.device)
+        zs = []
+        for t in range(rows):
+            state = self._recur(h_own[:, t], values[:, t], weights[:, t], observable[:, t], self.receive(state), state)
+            zs.append(state[0])
+        return self.f_out(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
+
+
+class RNNQNetwork(MultiAgentQNetwork):
+    """PyMARL's QMIX agent: flat observation (+ last action, + agent id) -> Linear + ReLU -> GRUCell -> Linear.
+
+    :param hidden_dim: width of the layer and the GRU (64)
+    :param last_action: append the one-hot of the agent's previous action to its input (PyMARL's default)
+    """
+
+    def __init__(self, joint: JointSpaces, share_parameters: bool = False, hidden_dim: int = 64, last_action: bool = True):
+        super().__init__(joint, share_parameters)
+        n, share = joint.n_agents, share_parameters
+        self.hidden_dim, self.last_action = hidden_dim, last_action
+        in_dim = joint.flat_dim + (joint.n_actions if last_action else 0) + (n if share else 0)
+        self.fc1 = AgentLinear(n, in_dim, hidden_dim, share)
+        self.rnn = AgentGRUCell(n, hidden_dim, hidden_dim, share)
+        self.fc2 = AgentLinear(n, hidden_dim, joint.n_actions, share)
+
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+        z = th.zeros(batch_size, self.n_local, self.hidden_dim, device=device)
+        if not self.last_action:
+            return (z,)
+        return z, th.zeros(batch_size, self.n_local, self.joint.n_actions, device=device)
+
+    def _encode(self, obs: dict[str, th.Tensor], last_action: th.Tensor | None) -> th.Tensor:
+        pairs = th.cat([obs["others"], obs["observable"].unsqueeze(-1)], dim=-1).flatten(-2)
+        parts = [obs["own"], pairs] + ([last_action] if self.last_action else [])
+        return F.relu(self.fc1(self._with_agent_id(th.cat(parts, dim=-1))))
+
+    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
+        z = self.rnn(self._encode(obs, state[1] if self.last_action else None), state[0])
+        return self.fc2(z), (z, *state[1:]), {}
+
+    def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+        batch, rows = observations["own"].shape[:2]
+        last_action = None
+        if self.last_action:  # row t reads the action of step t - 1 (zeros at t = 0)
+            one_hot = F.one_hot(actions.long(), self.joint.n_actions).to(observations["own"].dtype)
+            last_action = th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows]
+        flat = {key: value.flatten(0, 1) for key, value in observations.items()}
+        features = self._encode(flat, None if last_action is None else last_action.flatten(0, 1)).unflatten(0, (batch, rows))
+        z = self.initial_state(batch, features.device)[0]
+        zs = []
+        for t in range(rows):
+            z = self.rnn(features[:, t], z)
+            zs.append(z)
+        return self.fc2(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
+
+    def observe_actions(self, state: State, actions: th.Tensor) -> State:
+        if not self.last_action:
+            return state
+        return state[0], F.one_hot(actions.long(), self.joint.n_actions).to(state[0].dtype)
+
+
+class MultiAgentQPolicy(BasePolicy):
+    """Recurrent per-agent Q-networks (online and target) and a mixer (online and target).
+
+    The ``state`` entry of the observation reaches only the mixer: agents act on ``own``,
+    ``others``, ``observable`` (and ``action_mask``).
+
+    :param observation_space: the joint ``Dict`` observation space
+    :param action_space: ``MultiDiscrete([A] * N)``
+    :param lr_schedule: learning rate schedule
+    :param share_parameters: one set of agent weights for all agents (with a one-hot agent id)
+    :param mixer: ``"qmix"``, ``"vdn"`` or ``None`` (set by the algorithm's ``mixer`` argument)
+    :param mixer_kwargs: ``embed_dim`` and ``hypernet_dim`` of the QMIX mixer
+    :param optimizer_class: optimiser of the agents and the mixer (Adam)
+    :param optimizer_kwargs: its keyword arguments
+    :param network_kwargs: sizes of the agent network (see its class)
+    """
+
+    network_class: type[MultiAgentQNetwork]
+    network_defaults: dict[str, Any] = {}
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.MultiDiscrete,
+        lr_schedule: Schedule,
+        share_parameters: bool = False,
+        mixer: str | None = "qmix",
+        mixer_kwargs: dict[str, Any] | None = None,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        **network_kwargs,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=False,
+        )
+        self.joint = JointSpaces.from_spaces(observation_space, action_space)
+        self.share_parameters = share_parameters
+        self.mixer_name, self.mixer_kwargs = mixer, mixer_kwargs or {}
+        self.network_kwargs = {**self.network_defaults, **network_kwargs}
+        self._build(lr_schedule)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.q_net = self.make_network()
+        self.q_net_target = self.make_network()
+        self.q_net_target.load_state_dict(self.q_net.state_dict())
+        self.mixer = make_mixer(self.mixer_name, self.joint.n_agents, self.joint.state_dim, **self.mixer_kwargs)
+        self.mixer_target = copy.deepcopy(self.mixer)
+        for module in (self.q_net_target, self.mixer_target):
+            module.requires_grad_(False)
+            module.train(False)
+        self.optimizer = self.optimizer_class(
+            [*self.q_net.parameters(), *self.mixer.parameters()], lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    def make_network(self) -> MultiAgentQNetwork:
+        return self.network_class(self.joint, self.share_parameters, **self.network_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            share_parameters=self.share_parameters,
+            mixer=self.mixer_name,
+            mixer_kwargs=self.mixer_kwargs,
+            optimizer_class=self.optimizer_class,
+            optimizer_kwargs=self.optimizer_kwargs,
+            **{key: value for key, value in self.network_kwargs.items() if key not in self.network_defaults},
+        )
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        self.q_net.train(mode)
+        self.mixer.train(mode)
+        self.training = mode
+
+    # ------------------------------------------------------------------ acting
+    def initial_state(self, n_envs: int) -> tuple[np.ndarray, ...]:
+        """The recurrent state at an episode start, as numpy arrays (what ``predict`` passes around)."""
+        return tuple(s.cpu().numpy() for s in self.q_net.initial_state(n_envs))
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
+        """Greedy actions from a fresh recurrent state (a first step); use :meth:`predict` for episodes."""
+        batch = observation["own"].shape[0]
+        q, _, _ = self.q_net(observation, self.q_net.initial_state(batch, self.device))
+        return self.greedy(q, observation)
+
+    @staticmethod
+    def greedy(q: th.Tensor, observation: dict[str, th.Tensor]) -> th.Tensor:
+        if "action_mask" in observation:
+            q = q.masked_fill(observation["action_mask"] <= 0, -th.inf)
+        return q.argmax(dim=-1)
+
+    def act(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        exploration_rate: float = 0.0,
+        return_extras: bool = False,
+    ):
+        """One step of every agent: greedy actions, replaced per agent by a uniformly random
+        available action with probability ``exploration_rate``.
+
+        :return: ``(actions, state)`` (numpy), plus the network's extras (attention weights) if asked
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized = self.obs_to_tensor(observation)
+        batch = obs_tensor["own"].shape[0]
+        if state is None:
+            state = self.initial_state(batch)
+        state_tensor = tuple(th.as_tensor(s, device=self.device) for s in state)
+        if episode_start is not None:
+            keep = 1.0 - th.as_tensor(np.asarray(episode_start, dtype=np.float32), device=self.device).reshape(-1, 1, 1)
+            state_tensor = tuple(s * keep for s in state_tensor)
+        with th.no_grad():
+            q, state_tensor, extras = self.q_net(obs_tensor, state_tensor)
+            actions = self.greedy(q, obs_tensor)
+            if exploration_rate > 0:
+                available = obs_tensor.get("action_mask", th.ones_like(q))
+                random_actions = th.distributions.Categorical(probs=available.clamp(min=0)).sample()
+                explore = th.rand(actions.shape, device=self.device) < exploration_rate
+                actions = th.where(explore, random_actions, actions)
+            state_tensor = self.q_net.observe_actions(state_tensor, actions)
+        actions_np = actions.cpu().numpy()
+        if not vectorized:
+            actions_np = actions_np[0]
+        new_state = tuple(s.cpu().numpy() for s in state_tensor)
+        if return_extras:
+            return actions_np, new_state, {key: value.cpu().numpy() for key, value in extras.items()}
+        return actions_np, new_state
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Greedy actions and the next recurrent state, as sb3-contrib's recurrent policies do."""
+        return self.act(observation, state, episode_start)
+
+    # ------------------------------------------------------------------ training
+
+
+class GAXNetPolicy(MultiAgentQPolicy):
+    """GAXNet: attention over neighbours with semantic-representation exchange (the paper's model).
+
+    ``policy_kwargs``: ``hidden_dim`` (J1 = 64), ``attention_dim`` (J2 = 32), ``sr_mode``
+    (``"vector"``, the paper's, or ``"pairwise"``), ``share_parameters``.
+    """
+
+    network_class = AttentionQNetwork
+    network_defaults = {"exchange": True}
+
+
+class AttentionPolicy(MultiAgentQPolicy):
+    """Local attention without exchange (the paper's "GAXNet without exchange").
+
+    ``policy_kwargs``: ``hidden_dim``, ``attention_dim``, ``share_parameters``.
+    """
+
+    network_class = AttentionQNetwork
+    network_defaults = {"exchange": False}
+
+
+class RNNPolicy(MultiAgentQPolicy):
+    """PyMARL's QMIX agent (the paper's QMIX baseline).
+
+    ``policy_kwargs``: ``hidden_dim`` (64), ``last_action`` (True), ``share_parameters``.
+    """
+
+    network_class = RNNQNetwork

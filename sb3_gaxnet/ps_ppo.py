@@ -1,0 +1,218 @@
+"""Parameter-sharing PPO (PS-PPO): the baseline of SuperSuit + SB3's PPO on ``uav_urllc_v0``.
+
+The recipe of PettingZoo's SB3 tutorials (Gupta et al., 2017, "Cooperative Multi-Agent Control Using
+Deep Reinforcement Learning", https://doi.org/10.1007/978-3-319-71682-4_5): every agent of the PettingZoo
+parallel env becomes one environment of an SB3 ``VecEnv``, so a single PPO policy is trained on the
+per-agent observations of all agents at once (parameter sharing, decentralised execution).
+
+* :func:`make_ps_ppo_env` builds the ``VecEnv``: SuperSuit's ``pettingzoo_env_to_vec_env_v1`` turns the
+  N agents of one parallel env into N environments, ``concat_vec_envs_v1`` stacks ``n_envs`` copies,
+  :class:`SeededVecEnv` repairs seeding (and time-limit truncation), and ``VecMonitor`` records episodes.
+  The ``VecEnv`` has ``n_envs * N`` entries, ordered copy by copy (entry ``j * N + n`` is agent n of copy
+  j). Every agent receives the team reward, so the monitor's episode return is the team return, and
+  SB3's ``num_timesteps`` counts agent-steps: N per slot of each copy.
+* :class:`SharedPolicyActor` runs the trained policy on the joint ``Dict`` observation of
+  ``gym.make("UAVURLLC-v0")`` or :class:`uav_urllc.UAVURLLCVecEnv`, so that the package's evaluation
+  code treats PS-PPO like any other learner.
+
+.. code-block:: python
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    import uav_urllc
+    from sb3_gaxnet.ps_ppo import SharedPolicyActor, make_ps_ppo_env
+
+    model = PPO("MlpPolicy", make_ps_ppo_env(n_envs=8, seed=0), n_steps=80, batch_size=256, seed=0)
+    model.learn(400_000)  # agent-steps: 4 UAVs x 100 000 slots
+    mean, std = evaluate_policy(SharedPolicyActor(model), uav_urllc.make_uav_vec_env(8, seed=1000), n_eval_episodes=40)
+
+SuperSuit is an optional dependency (``pip install "sb3-gaxnet[baselines]"``), imported only by
+:func:`make_ps_ppo_env`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from uav_urllc import uav_urllc_v0
+
+__all__ = ["SeededVecEnv", "SharedPolicyActor", "flat_observations", "make_ps_ppo_env"]
+
+JOINT_KEYS = ("own", "others", "observable")
+
+
+class SeededVecEnv(VecEnvWrapper):
+    """Makes SuperSuit's SB3 ``VecEnv`` (``concat_vec_envs_v1(..., base_class="stable_baselines3")``) seedable.
+
+    What is broken (supersuit 3.11.0, stable-baselines3 2.9.2, gymnasium 1.x): SuperSuit's
+    ``SB3VecEnvWrapper`` does not define ``seed()``, so it inherits ``VecEnvWrapper.seed``, which calls
+    ``seed()`` on the wrapped ``ConcatVecEnv``, a Gymnasium ``VectorEnv`` that has no such method since
+    Gymnasium 1.0: ``AttributeError: 'ConcatVecEnv' object has no attribute 'seed'``. Its
+    ``reset(seed=...)`` calls the same ``self.seed`` and fails likewise, and SB3 calls neither with a
+    seed anyway: ``PPO(..., seed=s)`` calls ``env.seed(s)`` (and fails there), then a plain ``reset()``.
+
+    The fix follows SB3's convention: :meth:`seed` only stores the seeds, and the next :meth:`reset`
+    passes them to ``ConcatVecEnv.reset(seed=s)``, which resets copy j of the parallel env with
+    ``seed=s + j``. Copy j thus replays ``uav_urllc_v0.parallel_env().reset(seed=s + j)`` and environment j
+    of ``UAVURLLCVecEnv`` seeded with ``s``; later episodes continue each copy's random stream.
+
+    Second repair: ``SB3VecEnvWrapper.step_wait`` merges terminations and truncations into ``dones``
+    without the ``TimeLimit.truncated`` info SB3 reads, so PPO would treat the 20-slot time limit as a
+    terminal state. :meth:`step_wait` takes both from ``ConcatVecEnv`` and sets
+    ``infos[i]["TimeLimit.truncated"]``, so PPO bootstraps at the time limit (``spec/uav_urllc.md`` 4.5),
+    as the package's learners do on the joint env. It also answers ``get_attr("render_mode")``, which
+    SuperSuit's wrapper cannot (so ``VecMonitor`` no longer warns).
+
+    :param venv: the ``VecEnv`` returned by SuperSuit's ``concat_vec_envs_v1(..., base_class="stable_baselines3")``
+    """
+
+    def __init__(self, venv: VecEnv) -> None:
+        inner = getattr(venv, "venv", None)
+        if not (isinstance(inner, gym.vector.VectorEnv) and hasattr(inner, "vec_envs")):
+            raise TypeError(
+                "SeededVecEnv wraps the VecEnv of SuperSuit's concat_vec_envs_v1(..., base_class='stable_baselines3') "
+                f"(whose .venv is a ConcatVecEnv), got {type(venv).__name__} wrapping {type(inner).__name__}"
+            )
+        self.n_copies = len(inner.vec_envs)
+        super().__init__(venv)
+        self.n_agents = self.num_envs // self.n_copies
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Store the seeds of the next :meth:`reset`: copy j of the parallel env gets ``seed + j``.
+
+        :param seed: the base seed (a non-negative integer); ``None`` draws one, as SB3 does
+        :return: the seed of every entry (the seed of the copy it belongs to)
+        """
+        if seed is None:
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+        self._seeds = [seed + k // self.n_agents for k in range(self.num_envs)]
+        return self._seeds
+
+    def reset(self) -> np.ndarray:
+        seed = self._seeds[0]
+        if seed is None:
+            obs = self.venv.reset()
+        else:
+            obs, self.venv.reset_infos = self.venv.venv.reset(seed=seed)  # SB3VecEnvWrapper.reset(seed=...) is broken
+        self.reset_infos = self.venv.reset_infos
+        self._reset_seeds()
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, terminations, truncations, infos = self.venv.venv.step_wait()
+        terminations, truncations = np.asarray(terminations, dtype=bool), np.asarray(truncations, dtype=bool)
+        dones = terminations | truncations
+        for i in np.flatnonzero(dones):
+            infos[i]["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
+        return obs, rewards, dones, infos
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [self.venv.render_mode] * len(list(self._get_indices(indices)))
+        return self.venv.get_attr(attr_name, indices)
+
+
+def make_ps_ppo_env(n_envs: int = 1, seed: int | None = None, **config_kwargs) -> VecEnv:
+    """The SB3 ``VecEnv`` of PS-PPO: ``n_envs`` copies of ``uav_urllc_v0``, one entry per agent.
+
+    The result has ``n_envs * N`` entries (N = ``n_uavs``, 4 by default), entry ``j * N + n`` being agent
+    n of copy j, each with the flat ``Box(D)`` observation (D = 22 for N = 4), ``Discrete(8)`` actions and
+    the team reward. It is wrapped in :class:`SeededVecEnv` and ``VecMonitor``.
+
+    :param n_envs: number of copies of the parallel env (stepped in this process)
+    :param seed: if given, copy j is reset with ``seed + j`` at the first ``reset()``
+    :param config_kwargs: keywords of ``uav_urllc_v0.parallel_env``: ``max_cycles`` (the episode
+        length) and fields of :class:`uav_urllc.UAVURLLCConfig` (``n_uavs``, ``init``, ...)
+    :return: the ``VecEnv``, ready for ``PPO("MlpPolicy", env)``
+    """
+    try:
+        import supersuit as ss
+    except ImportError as error:
+        raise ImportError(
+            'make_ps_ppo_env needs SuperSuit, which is not installed: pip install "sb3-gaxnet[baselines]"'
+        ) from error
+    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    agents_env = ss.pettingzoo_env_to_vec_env_v1(uav_urllc_v0.parallel_env(**config_kwargs))
+    venv = SeededVecEnv(ss.concat_vec_envs_v1(agents_env, int(n_envs), num_cpus=0, base_class="stable_baselines3"))
+    if seed is not None:
+        venv.seed(seed)
+    return VecMonitor(venv)
+
+
+def flat_observations(observation: dict[str, np.ndarray]) -> np.ndarray:
+    """The per-agent flat observations of a joint observation, as the PettingZoo env gives them.
+
+    ``flat[..., n, :] = concat(own[n], flatten(concat(others[n], observable[n][..., None], axis=-1)))``.
+
+    :param observation: a joint observation with ``own`` ``(..., N, 10)``, ``others`` ``(..., N, N - 1, 3)``
+        and ``observable`` ``(..., N, N - 1)`` (``state`` is ignored); batched or not
+    :return: float32 array ``(..., N, D)``
+    """
+    if not isinstance(observation, dict) or any(key not in observation for key in JOINT_KEYS):
+        got = sorted(observation) if isinstance(observation, dict) else type(observation).__name__
+        raise ValueError(f"expected a joint observation with keys {list(JOINT_KEYS)}, got {got}")
+    own, others, observable = (np.asarray(observation[key], dtype=np.float32) for key in JOINT_KEYS)
+    lead = own.shape[:-1]  # (..., N)
+    if own.ndim < 2 or others.shape[:-2] != lead or observable.shape != others.shape[:-1]:
+        raise ValueError(
+            "joint observation shapes do not match: expected own (..., N, d), others (..., N, N - 1, p) and "
+            f"observable (..., N, N - 1), got own {own.shape}, others {others.shape}, observable {observable.shape}"
+        )
+    pairs = np.concatenate([others, observable[..., None]], axis=-1).reshape(*lead, -1)
+    return np.concatenate([own, pairs], axis=-1)
+
+
+class SharedPolicyActor:
+    """Runs one shared per-agent policy (e.g. PS-PPO's) on the joint observation of ``UAVURLLC-v0``.
+
+    It has SB3's ``predict`` signature, so ``evaluate_policy(SharedPolicyActor(model), UAVURLLCVecEnv(8))``
+    and the package's evaluation code work unchanged. Every agent acts on its own flat observation
+    (:func:`flat_observations`), exactly what it saw in the PettingZoo env during training.
+
+    :param model: a trained SB3 model or policy over the flat per-agent ``Box(D)`` observation
+    """
+
+    def __init__(self, model: BaseAlgorithm | BasePolicy) -> None:
+        space = model.observation_space
+        if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
+            raise ValueError(f"model must take a flat per-agent Box(D) observation, got observation space {space}")
+        self.model = model
+        self.obs_dim = int(space.shape[0])
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, None]:
+        """The joint action: every agent's action from the shared policy.
+
+        :param observation: joint observation, batched ``(B, N, ...)`` or not ``(N, ...)``
+        :param state: unused (the policy has no memory)
+        :param episode_start: unused
+        :param deterministic: take the policy's most likely actions
+        :return: int64 actions ``(B, N)`` or ``(N,)``, and ``None`` for the state
+        """
+        flat = flat_observations(observation)
+        if flat.ndim not in (2, 3):
+            raise ValueError(
+                f"expected a joint observation (N, ...) or (B, N, ...), got own of shape {np.shape(observation['own'])}"
+            )
+        if flat.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"the model takes per-agent observations of size {self.obs_dim}, but this joint observation gives "
+                f"{flat.shape[-1]} (own {np.shape(observation['own'])}, others {np.shape(observation['others'])}); "
+                "was it trained with another number of UAVs?"
+            )
+        actions, _ = self.model.predict(flat.reshape(-1, self.obs_dim), deterministic=deterministic)
+        return np.asarray(actions, dtype=np.int64).reshape(flat.shape[:-1]), None

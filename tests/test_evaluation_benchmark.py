@@ -1,0 +1,119 @@
+"""The paper's evaluation measures, and the benchmark command end to end on a tiny budget."""
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sb3_gaxnet import GAXNetQMIX
+from sb3_gaxnet.evaluation import RandomPolicy, attention_symmetry, evaluate, pairwise_matrix
+from uav_urllc import GreedyChasePolicy
+
+
+def test_evaluate_replays_seeded_gym_episodes():
+    result = evaluate(GreedyChasePolicy(), n_episodes=3, seed=5)
+    policy = GreedyChasePolicy()
+    for i in range(3):
+        env = gym.make("UAVURLLC-v0")
+        obs, _ = env.reset(seed=5 + i)
+        total, latencies = 0.0, []
+        for _ in range(20):
+            obs, reward, _, _, info = env.step(policy.predict(obs)[0])
+            total += reward
+            latencies.append(info["latency_s"])
+        assert result.returns[i] == pytest.approx(total)
+        np.testing.assert_allclose(result.latency_s[i], latencies)
+    assert result.positions.shape == (3, 21, 4, 2) and result.target.shape == (3, 21, 2)
+    assert result.attention is None
+
+
+def test_summary_of_the_greedy_reference():
+    summary = evaluate(GreedyChasePolicy(), n_episodes=20, seed=0).summary()
+    assert summary["return_mean"] > 25 and summary["collisions_per_episode"] == 0
+    # once a UAV has arrived the user is served within budget at the target error rate
+    assert summary["reliability_ok_frac_after_arrival"] == 1.0 and summary["latency_ok_frac_after_arrival"] == 1.0
+    assert summary["latency_mean_capped_us_after_arrival"] < 39 < summary["latency_mean_capped_us"]
+    assert 0 < summary["time_in_range_frac"] < 1 and 5 < summary["first_arrival_slot"] < 15
+
+
+def test_infeasible_latency_is_reported_apart():
+    result = evaluate(RandomPolicy(0), n_episodes=2, grid_size=20_000.0, target_orbit_radius=0.0)
+    summary = result.summary()
+    assert np.isinf(result.latency_s).all()
+    assert summary["latency_infeasible_frac"] == 1.0 and np.isnan(summary["latency_mean_feasible_us"])
+    assert summary["latency_mean_capped_us"] == pytest.approx(1000.0)  # the 1 ms cap
+    assert np.isnan(summary["reliability_ok_frac_after_arrival"])  # nobody ever arrives
+    assert result.first_arrival.tolist() == [20, 20]
+
+
+def test_pairwise_matrix_and_attention_symmetry():
+    weights = np.array([[0.2, 0.3], [0.5, 0.7], [0.1, 0.9]])  # row n: n's weights on its others in order
+    full = pairwise_matrix(weights)
+    np.testing.assert_array_equal(full, [[0, 0.2, 0.3], [0.5, 0, 0.7], [0.1, 0.9, 0]])
+    symmetric = pairwise_matrix(np.array([[1.0, 2.0], [1.0, 3.0], [2.0, 3.0]]))
+    np.testing.assert_array_equal(symmetric, symmetric.T)
+    everyone = np.ones((3, 2))
+    gaps = [0.2 - 0.5, 0.3 - 0.1, 0.7 - 0.9]  # A[0,1]-A[1,0], A[0,2]-A[2,0], A[1,2]-A[2,1]
+    result = attention_symmetry(weights, everyone)
+    assert result["asymmetry_mse"] == pytest.approx(np.mean(np.square(gaps)))  # each pair counted twice, same value
+    assert result["asymmetry_max"] == pytest.approx(0.3) and result["observable_pairs"] == 6
+    only_01 = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.0]])  # only agents 0 and 1 see each other
+    assert attention_symmetry(weights, only_01)["asymmetry_mse"] == pytest.approx(0.09)
+    assert attention_symmetry(np.array([[1.0, 2.0], [1.0, 3.0], [2.0, 3.0]]), everyone)["asymmetry_max"] == 0.0
+    assert np.isnan(attention_symmetry(weights, np.zeros((3, 2)))["asymmetry_mse"])
+
+
+def test_evaluate_records_attention_of_gaxnet():
+    model = GAXNetQMIX("UAVURLLC-v0", seed=0)
+    result = evaluate(model, n_episodes=4, seed=0, init="random")
+    assert result.attention.shape == (4, 20, 4, 3) and result.sr.shape == (4, 20, 4, 3)
+    summary = result.summary()
+    assert {"attention_asymmetry_mse", "sr_asymmetry_mse", "sr_asymmetry_max"} <= set(summary)
+    assert np.all(result.attention[result.observable[:, :-1] == 0] == 0)
+
+
+def test_evaluate_rejects_no_episodes():
+    with pytest.raises(ValueError, match="n_episodes must be >= 1, got 0"):
+        evaluate(RandomPolicy(), n_episodes=0)
+
+
+def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_gaxnet.benchmark",
+        "--smoke",
+        "--out",
+        str(tmp_path),
+        "--workers",
+        "2",
+        "--learners",
+        "gaxnet",
+        "attention",
+        "qmix",
+        "ps_ppo",
+        "greedy",
+        "random",
+    ]
+    env = {"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
+    first = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    root = tmp_path / "paper"
+    table = (root / "results.md").read_text()
+    for label in ("GAXNet", "Attention (no exchange)", "QMIX", "PS-PPO", "greedy chase", "random"):
+        assert f"| {label} |" in table
+    for figure in ("learning_curves", "trajectories", "urllc_per_slot", "attention"):
+        assert (root / "figures" / f"{figure}.png").stat().st_size > 10_000
+    run = root / "gaxnet" / "seed_1"
+    config = json.loads((run / "config.json").read_text())
+    assert config["hyperparams"]["batch_size"] == 4 and config["seed"] == 1
+    evaluations = np.load(run / "evaluations.npz")
+    assert evaluations["iterations"].tolist() == [0, 10, 20] and evaluations["returns"].shape == (3, 4)
+    assert (run / "model.zip").exists() and (run / "monitor.csv").exists() and "--seeds" in (run / "command.txt").read_text()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["wall_time_s"] > 0 and "sr_asymmetry_mse" in summary
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env)
+    assert again.returncode == 0 and "12 runs, 12 already done, 0 to do" in again.stdout

@@ -1,0 +1,344 @@
+"""GAXNetQMIX: construction, spaces, the SB3 contract, saving, determinism, recurrence, exchange."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+import sb3_gaxnet  # noqa: F401
+from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.common.spaces import pair_transpose_index
+from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
+
+POLICIES = ["GAXNetPolicy", "AttentionPolicy", "RNNPolicy"]
+SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0}
+
+
+def _small_model(policy="GAXNetPolicy", env=None, seed=0, **kwargs):
+    env = env if env is not None else make_uav_vec_env(2, seed=seed)
+    return GAXNetQMIX(policy, env, seed=seed, device="cpu", **{**SMALL, **kwargs})
+
+
+# ---------------------------------------------------------------- construction
+def test_env_id_as_the_only_positional_argument():
+    model = GAXNetQMIX("UAVURLLC-v0")
+    assert isinstance(model.policy, GAXNetPolicy) and model.n_envs == 1
+    assert model.batch_size == 64 and model.learning_rate == 8e-4 and model.mixer == "qmix"
+
+
+def test_sb3_argument_order_and_keywords():
+    assert isinstance(GAXNetQMIX("RNNPolicy", "UAVURLLC-v0").policy, RNNPolicy)
+    assert isinstance(GAXNetQMIX(env="UAVURLLC-v0", policy="AttentionPolicy").policy, AttentionPolicy)
+    assert isinstance(GAXNetQMIX(GAXNetPolicy, gym.make("UAVURLLC-v0")).policy, GAXNetPolicy)
+    assert isinstance(GAXNetQMIX(gym.make("UAVURLLC-v0")).policy, GAXNetPolicy)
+    batched = GAXNetQMIX("AttentionPolicy", UAVURLLCVecEnv(5))
+    assert batched.n_envs == 5 and batched.replay_buffer.n_envs == 5
+    assert isinstance(QMIX("UAVURLLC-v0").policy, RNNPolicy)
+
+
+def test_unknown_policy_and_bad_arguments():
+    with pytest.raises(ValueError, match="unknown policy 'MlpPolicy'"):
+        GAXNetQMIX("MlpPolicy")
+    with pytest.raises(ValueError, match="policy must be one of"):
+        GAXNetQMIX("NoSuchPolicy", "UAVURLLC-v0")
+    with pytest.raises(ValueError, match="mixer must be one of"):
+        GAXNetQMIX("UAVURLLC-v0", mixer="qtran")
+    with pytest.raises(ValueError, match=r"td_lambda must be in \[0, 1\], got 1.5"):
+        GAXNetQMIX("UAVURLLC-v0", td_lambda=1.5)
+    with pytest.raises(ValueError, match="batch_size <= buffer_size"):
+        GAXNetQMIX("UAVURLLC-v0", batch_size=64, buffer_size=10)
+    with pytest.raises(ValueError, match="not in policy_kwargs"):
+        GAXNetQMIX("UAVURLLC-v0", policy_kwargs={"mixer": "vdn"})
+    with pytest.raises(ValueError, match="sr_mode must be"):
+        GAXNetQMIX("UAVURLLC-v0", policy_kwargs={"sr_mode": "matrix"})
+
+
+@pytest.mark.parametrize(
+    ("env", "message"),
+    [
+        ("CartPole-v1", "supports a Dict observation"),
+        ("UAVURLLCSingle-v0", "got action space Discrete"),
+    ],
+)
+def test_rejected_spaces_say_what_is_supported(env, message):
+    with pytest.raises(ValueError, match=message):
+        GAXNetQMIX(env)
+
+
+def test_rejected_dict_shapes_and_vec_normalize():
+    class MissingKey(gym.Env):
+        observation_space = gym.spaces.Dict({"own": gym.spaces.Box(0, 1, (2, 3))})
+        action_space = gym.spaces.MultiDiscrete([3, 3])
+
+    with pytest.raises(ValueError, match=r"lack \['others', 'observable', 'state'\]"):
+        GAXNetQMIX(MissingKey())
+
+    class Uneven(gym.Env):
+        observation_space = gym.spaces.Dict({"own": gym.spaces.Box(0, 1, (2, 3))})
+        action_space = gym.spaces.MultiDiscrete([3, 4])
+
+    with pytest.raises(ValueError, match="same number of actions"):
+        GAXNetQMIX(Uneven())
+    with pytest.raises(ValueError, match="VecNormalize"):
+        GAXNetQMIX(VecNormalize(UAVURLLCVecEnv(1), norm_obs=False))
+
+
+# ---------------------------------------------------------------- learning runs
+@pytest.mark.parametrize("policy", POLICIES)
+@pytest.mark.parametrize("mixer", ["qmix", "vdn", None])
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_every_policy_and_mixer_learns_a_few_hundred_steps(policy, mixer, n_envs):
+    model = _small_model(policy, make_uav_vec_env(n_envs, seed=0), mixer=mixer, target_update_interval=2)
+    before = [p.detach().clone() for p in model.q_net.parameters()]
+    model.learn(300)
+    assert model.num_timesteps >= 300 and model._n_updates > 0
+    assert any(not th.equal(a, b) for a, b in zip(before, model.q_net.parameters()))
+    # the target network followed (hard copies every 2 episodes)
+    th.testing.assert_close(
+        dict(model.q_net_target.named_parameters()), dict(model.q_net.named_parameters()), atol=0.1, rtol=0
+    )
+
+
+@pytest.mark.parametrize("options", [{"td_lambda": 0.8}, {"double_q": False}, {"tau": 0.5, "target_update_interval": 1}])
+def test_learning_options(options):
+    model = _small_model("RNNPolicy", **options)
+    model.learn(200)
+    assert model._n_updates > 0
+
+
+@pytest.mark.parametrize("policy_kwargs", [{"share_parameters": True}, {"sr_mode": "pairwise"}, {"hidden_dim": 16}])
+def test_policy_kwargs(policy_kwargs):
+    model = _small_model("GAXNetPolicy", policy_kwargs=policy_kwargs)
+    model.learn(100)
+    if policy_kwargs.get("share_parameters"):
+        assert model.q_net.f_own.weight.shape[0] == 1
+        assert model.q_net.f_own.in_features == 10 + 4  # own features + one-hot agent id
+
+
+def test_td_lambda_zero_gives_one_step_targets():
+    model = _small_model("RNNPolicy")
+    model.learn(200)
+    batch = model.replay_buffer.sample(4)
+    next_value = th.randn(4, batch.rewards.shape[1], 1)
+    expected = batch.rewards + model.gamma * (1 - batch.terminated) * next_value
+    th.testing.assert_close(model._td_targets(batch, next_value), expected)
+    # lambda = 1 on a full episode: the discounted return bootstrapped from the final observation
+    model.td_lambda = 1.0
+    rewards = batch.rewards[0, :, 0]
+    steps = rewards.shape[0]
+    monte_carlo = sum(model.gamma**k * rewards[k] for k in range(steps)) + model.gamma**steps * next_value[0, -1, 0]
+    th.testing.assert_close(model._td_targets(batch, next_value)[0, 0, 0], monte_carlo)
+
+
+def test_logs_sb3_keys_and_task_metrics(tmp_path):
+    model = _small_model("RNNPolicy", make_uav_vec_env(2, seed=0))
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(400, log_interval=2)
+    header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in (
+        "rollout/ep_rew_mean",
+        "rollout/exploration_rate",
+        "rollout/ep_collisions_mean",
+        "rollout/ep_in_range_frac",
+        "rollout/ep_latency_ok_frac",
+        "rollout/ep_latency_mean_us",
+        "train/loss",
+        "train/q_taken_mean",
+        "train/n_updates",
+        "time/fps",
+    ):
+        assert key in header, key
+
+
+def test_exploration_schedule():
+    model = _small_model("RNNPolicy", exploration_initial_eps=1.0, exploration_final_eps=0.1, exploration_fraction=0.5)
+    model.learn(400)
+    assert model.exploration_rate == pytest.approx(0.1)
+
+
+# ---------------------------------------------------------------- SB3 contract
+def test_predict_with_and_without_batch_dimension():
+    model = _small_model()
+    env = gym.make("UAVURLLC-v0")
+    obs, _ = env.reset(seed=0)
+    actions, state = model.predict(obs, deterministic=True)
+    assert actions.shape == (4,) and env.action_space.contains(actions)
+    assert state[0].shape == (1, 4, 64) and state[1].shape == (1, 4, 3)
+    batched = {key: np.stack([value, value]) for key, value in obs.items()}
+    actions2, _ = model.predict(batched, deterministic=True)
+    assert actions2.shape == (2, 4) and np.array_equal(actions2[0], actions)
+
+
+def test_evaluate_policy_eval_and_checkpoint_callbacks(tmp_path):
+    model = _small_model("RNNPolicy")
+    eval_callback = EvalCallback(UAVURLLCVecEnv(2), n_eval_episodes=2, eval_freq=100, log_path=str(tmp_path), warn=False)
+    checkpoint = CheckpointCallback(save_freq=100, save_path=str(tmp_path), name_prefix="ckpt")
+    model.learn(400, callback=[eval_callback, checkpoint])
+    assert (tmp_path / "evaluations.npz").exists()
+    assert len(list(tmp_path.glob("ckpt_*_steps.zip"))) >= 2
+    mean, _ = evaluate_policy(model, DummyVecEnv([lambda: gym.make("UAVURLLC-v0")]), n_eval_episodes=2)
+    assert np.isfinite(mean)
+
+
+def _q_values(model, obs):
+    obs_tensor, _ = model.policy.obs_to_tensor(obs)
+    with th.no_grad():
+        q, _, _ = model.q_net(obs_tensor, model.q_net.initial_state(obs["own"].shape[0]))
+    return q
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_save_load_round_trip(policy, tmp_path):
+    model = _small_model(policy, mixer="vdn", td_lambda=0.5)
+    model.learn(200)
+    model.save(tmp_path / "model")
+    loaded = GAXNetQMIX.load(tmp_path / "model.zip", env=make_uav_vec_env(2))
+    assert type(loaded.policy) is type(model.policy) and loaded.mixer == "vdn" and loaded.td_lambda == 0.5
+    venv = UAVURLLCVecEnv(3)
+    venv.seed(1)
+    obs = venv.reset()
+    th.testing.assert_close(_q_values(loaded, obs), _q_values(model, obs))
+    state_a = state_b = None
+    for _ in range(20):
+        a, state_a = model.predict(obs, state_a, deterministic=True)
+        b, state_b = loaded.predict(obs, state_b, deterministic=True)
+        np.testing.assert_array_equal(a, b)
+        obs, _, _, _ = venv.step(a)
+    loaded.learn(100)  # and training continues
+
+
+def test_failed_save_leaves_previous_file_intact(tmp_path, monkeypatch):
+    model = _small_model("RNNPolicy")
+    path = tmp_path / "model.zip"
+    model.save(path)
+    before = path.read_bytes()
+    import stable_baselines3.common.base_class as base_class
+
+    def broken(save_path, *args, **kwargs):
+        with open(save_path, "wb") as f:
+            f.write(b"half a file")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(base_class, "save_to_zip_file", broken)
+    with pytest.raises(OSError, match="disk full"):
+        model.save(path)
+    assert path.read_bytes() == before
+    assert list(tmp_path.iterdir()) == [path]  # no partial file left behind
+
+
+def test_replay_buffer_round_trip(tmp_path):
+    model = _small_model("RNNPolicy")
+    model.learn(200)
+    model.save_replay_buffer(tmp_path / "buffer")
+    other = _small_model("RNNPolicy")
+    other.load_replay_buffer(tmp_path / "buffer.pkl")
+    assert other.replay_buffer.n_episodes == model.replay_buffer.n_episodes > 0
+    for key, value in model.replay_buffer.observations.items():
+        np.testing.assert_array_equal(other.replay_buffer.observations[key], value)
+    np.testing.assert_array_equal(other.replay_buffer.actions, model.replay_buffer.actions)
+    with pytest.raises(TypeError, match="expected an EpisodeReplayBuffer"):
+        import pickle
+
+        (tmp_path / "bad.pkl").write_bytes(pickle.dumps({"not": "a buffer"}))
+        other.load_replay_buffer(tmp_path / "bad.pkl")
+
+
+@pytest.mark.parametrize("policy", ["GAXNetPolicy", "RNNPolicy"])
+def test_same_seed_same_parameters(policy):
+    def train(seed):
+        model = _small_model(policy, make_uav_vec_env(2), seed=seed)
+        model.learn(300)
+        return model.get_parameters()["policy"]
+
+    a, b, c = train(3), train(3), train(4)
+    assert a.keys() == b.keys()
+    for key in a:
+        th.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+    assert any(not th.equal(a[key], c[key]) for key in a)
+
+
+def test_set_env_and_set_parameters():
+    model = _small_model("RNNPolicy")
+    model.set_env(make_uav_vec_env(2, episode_length=10))
+    assert model.max_episode_steps == 10 and model.replay_buffer.max_episode_steps == 10
+    model.learn(100)
+    assert model.replay_buffer.lengths[: model.replay_buffer.n_episodes].max() == 10
+    other = _small_model("RNNPolicy", seed=9)
+    other.set_parameters(model.get_parameters())
+    for key, value in model.policy.state_dict().items():
+        th.testing.assert_close(other.policy.state_dict()[key], value)
+
+
+# ---------------------------------------------------------------- recurrence and exchange
+@pytest.mark.parametrize("policy", POLICIES)
+def test_recurrent_state_is_reset_at_episode_starts(policy):
+    model = _small_model(policy)
+    venv = UAVURLLCVecEnv(2)
+    venv.seed(0)
+    obs = venv.reset()
+    fresh_actions, fresh_state = model.predict(obs, None, deterministic=True)
+    state = fresh_state
+    for _ in range(5):
+        actions, state = model.predict(obs, state, deterministic=True)
+    assert any(not np.allclose(a, b) for a, b in zip(state, fresh_state))  # the state moved on
+    # episode_start resets environment 0 only
+    _, reset_state = model.predict(obs, state, episode_start=np.array([True, False]), deterministic=True)
+    _, continued = model.predict(obs, state, episode_start=np.array([False, False]), deterministic=True)
+    for r, f, c in zip(reset_state, fresh_state, continued):
+        np.testing.assert_allclose(r[0], f[0], atol=1e-6)
+        np.testing.assert_allclose(r[1], c[1], atol=1e-6)
+
+
+def test_pair_transpose_index():
+    n = 4
+    sent = np.array(
+        [[10 * m + (j if j < m else j + 1) for j in range(n - 1)] for m in range(n)]
+    )  # sent[m, j] = 10 m + (target)
+    received = sent.reshape(-1)[pair_transpose_index(n)].reshape(n, n - 1)
+    for n_ in range(n):
+        for j in range(n - 1):
+            m = j if j < n_ else j + 1
+            assert received[n_, j] == 10 * m + n_  # n receives what m addressed to n
+
+
+def test_sr_exchange_passes_m_previous_weight_to_n_only():
+    """Perturbing what agent m sent about agent n changes agent n's utility alone, and only when n observes m."""
+    model = _small_model("GAXNetPolicy")
+    net = model.q_net
+    venv = UAVURLLCVecEnv(1, init="random")
+    venv.seed(0)
+    obs_tensor, _ = model.policy.obs_to_tensor(venv.reset())
+    z = th.randn(1, 4, 64)
+    w_bar = th.rand(1, 4, 3)
+    observable = obs_tensor["observable"].clone()
+    observable[:] = 1.0
+    observable[0, 2, :] = 0.0  # agent 2 observes nobody; the others observe everybody
+    obs_tensor["observable"] = observable
+    with th.no_grad():
+        base, _, _ = net(obs_tensor, (z, w_bar))
+        for m, n in [(0, 1), (3, 0), (1, 3), (1, 2)]:
+            k = n if n < m else n - 1  # n's position among m's others
+            bumped = w_bar.clone()
+            bumped[0, m, k] += 0.5
+            q, _, _ = net(obs_tensor, (z, bumped))
+            changed = (q - base).abs().amax(dim=-1)[0] > 1e-7
+            expected = [agent == n and n != 2 for agent in range(4)]
+            assert changed.tolist() == expected, (m, n, changed)
+
+
+def test_sr_weights_are_zero_for_unobservable_pairs():
+    model = _small_model("GAXNetPolicy")
+    venv = UAVURLLCVecEnv(8, init="random")
+    venv.seed(2)
+    obs = venv.reset()
+    _, state, extras = model.policy.act(obs, None, return_extras=True)
+    unseen = obs["observable"] == 0
+    assert unseen.any() and (~unseen).any()
+    assert np.all(extras["sr"][unseen] == 0) and np.all(state[1][unseen] == 0)
+    assert np.all(extras["attention"][unseen] == 0)
+    seen_rows = obs["observable"].sum(-1) > 0
+    np.testing.assert_allclose(extras["attention"].sum(-1)[seen_rows], 1.0, rtol=1e-5)

@@ -1,0 +1,33 @@
+# GAXNetQMIX (sb3_gaxnet.GAXNetQMIX), RL Zoo format, keyed by env id.
+# Units: buffer_size and batch_size count episodes, target_update_interval counts episodes,
+# n_timesteps counts joint env steps (20 per episode), so 100 000 steps = 5 000 episodes.
+#
+# UAVURLLC-v0: the paper's Table I (NOT TUNED): 5 000 training iterations of one episode, batch 64
+# episodes, lr 8e-4, J1 = 64, J2 = 32, epsilon 0.3 annealed over the first 1 000 episodes (to 0.05);
+# what the paper leaves open follows spec/gaxnet.md: gamma 0.99, hard target copy every 200 episodes,
+# Adam, a buffer of 5 000 episodes, one-step targets.
+UAVURLLC-v0: &paper
+  n_timesteps: !!float 1e5
+  policy: 'GAXNetPolicy'
+  n_envs: 1
+  learning_rate: !!float 8e-4
+  buffer_size: 5000
+  batch_size: 64
+  learning_starts: 0
+  gamma: 0.99
+  train_freq: [1, "episode"]
+  gradient_steps: 1
+  target_update_interval: 200
+  tau: 1.0
+  exploration_initial_eps: 0.3
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.2
+  max_grad_norm: 10
+  mixer: 'qmix'
+  td_lambda: 0.0
+  policy_kwargs: "dict(hidden_dim=64, attention_dim=32, sr_mode='vector')"
+
+# Variants beyond the paper (same settings, same budget).
+UAVURLLCRandomInit-v0: *paper
+UAVURLLC6-v0: *paper
+UAVURLLC8-v0: *paper

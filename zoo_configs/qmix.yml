@@ -1,0 +1,33 @@
+# QMIX (sb3_gaxnet.QMIX: GAXNetQMIX with the RNNPolicy agent of PyMARL), RL Zoo format, keyed by env id.
+# Units: buffer_size and batch_size count episodes, target_update_interval counts episodes,
+# n_timesteps counts joint env steps (20 per episode), so 100 000 steps = 5 000 episodes.
+#
+# UAVURLLC-v0: the paper's Table I (NOT TUNED): 5 000 training iterations of one episode, batch 64
+# episodes, lr 1e-4 (Table I gives QMIX its own rate), a 64-unit GRU agent, epsilon 0.3 annealed over the first 1 000 episodes (to 0.05);
+# what the paper leaves open follows spec/gaxnet.md: gamma 0.99, hard target copy every 200 episodes,
+# Adam, a buffer of 5 000 episodes, one-step targets.
+UAVURLLC-v0: &paper
+  n_timesteps: !!float 1e5
+  policy: 'RNNPolicy'
+  n_envs: 1
+  learning_rate: !!float 1e-4
+  buffer_size: 5000
+  batch_size: 64
+  learning_starts: 0
+  gamma: 0.99
+  train_freq: [1, "episode"]
+  gradient_steps: 1
+  target_update_interval: 200
+  tau: 1.0
+  exploration_initial_eps: 0.3
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.2
+  max_grad_norm: 10
+  mixer: 'qmix'
+  td_lambda: 0.0
+  policy_kwargs: "dict(hidden_dim=64, last_action=True)"
+
+# Variants beyond the paper (same settings, same budget).
+UAVURLLCRandomInit-v0: *paper
+UAVURLLC6-v0: *paper
+UAVURLLC8-v0: *paper
