@@ -5,13 +5,13 @@ Learners: GAXNet (``GAXNetPolicy``), attention without exchange (``AttentionPoli
 uniformly random play. Hyperparameters come from ``zoo_configs/`` (the Zoo files, keyed by env id).
 
 The budget counts training iterations of one episode each (the paper: 5 000). Runs go to
-``<out>/<variant>/<learner>/seed_<k>/`` with ``config.json``, ``command.txt``, ``monitor.csv``,
+``<out>/<variant>/<hparams>/<learner>/seed_<k>/`` with ``config.json``, ``command.txt``, ``monitor.csv``,
 ``evaluations.npz`` (greedy evaluations during training), ``model.zip`` (checkpointed at every
 evaluation, atomically), ``final.npz`` and ``summary.json`` (the final evaluation). A run with a
 ``summary.json`` is done and is not redone; an unfinished one is restarted from scratch (its
 checkpoint stays until then). Runs execute in parallel worker processes, one torch thread each.
 
-Then ``<out>/<variant>/results.md`` and ``results.csv`` (interquartile mean and 95% bootstrap
+Then ``<out>/<variant>/<hparams>/results.md`` and ``results.csv`` (interquartile mean and 95% bootstrap
 interval over seeds) and ``figures/*.png`` are written.
 """
 
@@ -82,6 +82,7 @@ class RunSpec:
     eval_episodes: int
     final_episodes: int
     out: str
+    hparams: str = "paper"  # which Zoo files: ``<algo>.yml`` (paper) or ``<algo>_fast.yml`` (tuned)
     overrides: tuple[tuple[str, Any], ...] = ()  # hyperparameters replacing the Zoo file's (``--smoke``)
 
     @property
@@ -90,7 +91,7 @@ class RunSpec:
 
     @property
     def path(self) -> Path:
-        return Path(self.out) / self.variant / self.learner / f"seed_{self.seed}"
+        return Path(self.out) / self.variant / self.hparams / self.learner / f"seed_{self.seed}"
 
 
 def env_kwargs(variant: str) -> dict[str, Any]:
@@ -150,6 +151,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             spec.learner,
             "--variants",
             spec.variant,
+            "--hparams",
+            spec.hparams,
             "--seeds",
             str(spec.seed + 1),
             "--episodes",
@@ -214,6 +217,8 @@ def _build(spec: RunSpec, config: UAVURLLCConfig):
     from stable_baselines3.common.vec_env import VecMonitor
 
     zoo_file, policy = TRAINED[spec.learner]
+    if spec.hparams == "fast" and spec.learner != "ps_ppo":
+        zoo_file += "_fast"
     params = {**load_hyperparams(zoo_file, spec.env_id), **dict(spec.overrides)}
     params.pop("n_timesteps", None)
     n_envs = params.pop("n_envs", 1)
@@ -238,12 +243,12 @@ def _build(spec: RunSpec, config: UAVURLLCConfig):
 
 
 # ---------------------------------------------------------------------------------------------- aggregation
-def aggregate(out: str, variant: str, learners: list[str]) -> str:
-    """Write ``results.md``, ``results.csv`` and the figures of a variant from its finished runs."""
+def aggregate(out: str, variant: str, hparams: str, learners: list[str]) -> str:
+    """Write ``results.md``, ``results.csv`` and the figures of a variant and setting from its finished runs."""
     from sb3_gaxnet import plotting
     from sb3_gaxnet.evaluation import EvaluationResult
 
-    root = Path(out) / variant
+    root = Path(out) / variant / hparams
     config = UAVURLLCConfig(**env_kwargs(variant))
     figures = root / "figures"
     figures.mkdir(parents=True, exist_ok=True)
@@ -314,6 +319,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=list(VARIANTS),
         help="task variants (paper: UAVURLLC-v0; the others are beyond the paper)",
     )
+    parser.add_argument(
+        "--hparams",
+        nargs="+",
+        default=["paper"],
+        choices=["paper", "fast"],
+        help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned, batched)",
+    )
     parser.add_argument("--seeds", type=int, default=5, help="seeds 0 .. n-1")
     parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
     parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
@@ -344,9 +356,11 @@ def main(argv: list[str] | None = None) -> None:
             args.eval_episodes,
             args.final_episodes,
             args.out,
+            hparams,
             SMOKE_OVERRIDES.get(learner, ()) if args.smoke else (),
         )
         for variant in args.variants
+        for hparams in args.hparams
         for seed in range(args.seeds)
         for learner in args.learners
     ]
@@ -358,9 +372,10 @@ def main(argv: list[str] | None = None) -> None:
         )
         _run_all(todo, args.workers)
     for variant in args.variants:
-        print(f"\n## {variant} ({VARIANTS[variant]})\n")
-        print(aggregate(args.out, variant, args.learners))
-        print(f"\nTables and figures in {Path(args.out) / variant}")
+        for hparams in args.hparams:
+            print(f"\n## {variant} ({VARIANTS[variant]}), {hparams} hyperparameters\n")
+            print(aggregate(args.out, variant, hparams, args.learners))
+            print(f"\nTables and figures in {Path(args.out) / variant / hparams}")
 
 
 def _run_all(todo: list[RunSpec], workers: int) -> None:
@@ -375,7 +390,7 @@ def _run_all(todo: list[RunSpec], workers: int) -> None:
             spec = futures[future]
             summary = future.result()
             bar.write(
-                f"{spec.variant}/{spec.learner}/seed_{spec.seed}: return {summary['return_mean']:.2f}, "
+                f"{spec.variant}/{spec.hparams}/{spec.learner}/seed_{spec.seed}: return {summary['return_mean']:.2f}, "
                 f"collisions {summary['collisions_per_episode']:.2f}, {summary['wall_time_s']:.0f} s"
             )
             bar.update()

@@ -101,7 +101,7 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     env = {"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin", "MPLBACKEND": "Agg"}
     first = subprocess.run(command, capture_output=True, text=True, timeout=900, env=env)
     assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
-    root = tmp_path / "paper"
+    root = tmp_path / "paper" / "paper"
     table = (root / "results.md").read_text()
     for label in ("GAXNet", "Attention (no exchange)", "QMIX", "PS-PPO", "greedy chase", "random"):
         assert f"| {label} |" in table

@@ -63,7 +63,7 @@ def test_zoo_train_writes_a_model_that_load_restores(tmp_path, algo):
     assert model.batch_size == 4 and model.num_timesteps >= 300
     if algo == "qmix":
         assert isinstance(model.policy, RNNPolicy)
-    assert "Saving to" in out
+    assert "Saving to" in out and f"Results in {tmp_path / algo / 'UAVURLLC-v0_1'}" in out
     enjoy = _run(
         [
             "-m",

@@ -1,0 +1,182 @@
+"""``python -m sb3_gaxnet.bench`` (``make bench``): throughput of the simulator and of training.
+
+Measured by wall clock on whatever machine runs it, one torch thread; the README reports the
+numbers with the machine. Nothing here is a test: run it by hand.
+
+* environments: agent-steps per second of the single Gymnasium env, the PettingZoo parallel env,
+  the batched core at B = 1, 64, 1024 (actions, step, observations), the batched SB3 ``VecEnv``
+  (with its per-environment info dicts), and a Python loop over 1024 single envs for the ratio;
+* training: environment steps per second while training and updates per second at the paper's
+  batch of 64 episodes, with 1 and 16 batched envs, for each policy; inference latency of one
+  agent's decision (batch 1, decentralised);
+* ``--full-run``: the wall time of the paper's whole run (5 000 iterations), measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+def _rate(work: Callable[[], int], min_seconds: float) -> float:
+    """Units of work per second: repeat ``work`` (which returns the units it did) for ``min_seconds``."""
+    work()  # warm-up
+    done, start = 0, time.perf_counter()
+    while time.perf_counter() - start < min_seconds:
+        done += work()
+    return done / (time.perf_counter() - start)
+
+
+def bench_envs(seconds: float) -> dict[str, float]:
+    import gymnasium as gym
+
+    from uav_urllc import UAVURLLCCore, UAVURLLCVecEnv, uav_urllc_v0
+
+    n = 4
+    rng = np.random.default_rng(0)
+    results = {}
+
+    env = gym.make("UAVURLLC-v0")
+    env.reset(seed=0)
+
+    def single() -> int:
+        for _ in range(20):
+            env.step(rng.integers(0, 8, n))
+        env.reset()
+        return 20 * n
+
+    results["gymnasium UAVURLLC-v0"] = _rate(single, seconds)
+
+    pz = uav_urllc_v0.parallel_env()
+
+    def parallel() -> int:
+        pz.reset(seed=0)
+        for _ in range(20):
+            pz.step({agent: int(a) for agent, a in zip(pz.agents, rng.integers(0, 8, n))})
+        return 20 * n
+
+    results["pettingzoo uav_urllc_v0"] = _rate(parallel, seconds)
+
+    for batch in (1, 64, 1024):
+        core = UAVURLLCCore(num_envs=batch)
+        core.seed(0)
+        actions = rng.integers(0, 8, (20, batch, n))
+
+        def batched(core=core, actions=actions, batch=batch) -> int:
+            core.reset()
+            for t in range(20):
+                core.step(actions[t])
+                core.joint_observation()
+            return 20 * batch * n
+
+        results[f"batched core B={batch}"] = _rate(batched, seconds)
+
+    venv = UAVURLLCVecEnv(1024)
+    venv.seed(0)
+    venv.reset()
+    vec_actions = rng.integers(0, 8, (20, 1024, n))
+
+    def sb3_vec() -> int:
+        for t in range(20):
+            venv.step(vec_actions[t])
+        return 20 * 1024 * n
+
+    results["SB3 VecEnv B=1024"] = _rate(sb3_vec, seconds)
+
+    envs = [gym.make("UAVURLLC-v0") for _ in range(1024)]
+    for i, e in enumerate(envs):
+        e.reset(seed=i)
+
+    def loop() -> int:
+        for t in range(20):
+            for i, e in enumerate(envs):
+                e.step(vec_actions[t, i])
+        for e in envs:
+            e.reset()
+        return 20 * 1024 * n
+
+    results["loop over 1024 single envs"] = _rate(loop, seconds)
+    results["ratio batched B=1024 / loop"] = results["batched core B=1024"] / results["loop over 1024 single envs"]
+    return results
+
+
+def bench_training(seconds: float) -> dict[str, float]:
+    from sb3_gaxnet import GAXNetQMIX
+    from sb3_gaxnet.common.decentralized import decentralized_agents, local_observation
+    from uav_urllc import make_uav_vec_env
+
+    results = {}
+    for policy in ("GAXNetPolicy", "AttentionPolicy", "RNNPolicy"):
+        for n_envs in (1, 16):
+            model = GAXNetQMIX(policy, make_uav_vec_env(n_envs, seed=0), batch_size=64, buffer_size=5000, seed=0, device="cpu")
+            model.learn(64 * 20 + 20 * n_envs)  # fill the buffer with 64 episodes first
+            start_steps, start = model.num_timesteps, time.perf_counter()
+            model.learn(max(20 * n_envs, int(seconds * 100)), reset_num_timesteps=False)
+            elapsed = time.perf_counter() - start
+            results[f"{policy} n_envs={n_envs}: env steps/s while training"] = (model.num_timesteps - start_steps) / elapsed
+
+        def update(model=model) -> int:
+            model.train(1, 64)
+            return 1
+
+        results[f"{policy}: updates/s (batch 64 episodes)"] = _rate(update, seconds)
+        agents = decentralized_agents(model.policy)
+        obs = {key: value[0] for key, value in model.env.reset().items()}
+        local = local_observation(obs, 0)
+
+        def decide(agent=agents[0], local=local) -> int:
+            agent.act(local, np.zeros(3, dtype=np.float32))
+            return 1
+
+        results[f"{policy}: one agent's decision [ms]"] = 1000.0 / _rate(decide, seconds)
+    return results
+
+
+def full_run(policy: str, zoo_file: str) -> dict[str, float]:
+    """The paper's whole run: 5 000 iterations of one episode with the Zoo file's settings, timed."""
+    from sb3_gaxnet import GAXNetQMIX
+    from sb3_gaxnet.benchmark import load_hyperparams
+    from uav_urllc import make_uav_vec_env
+
+    params = load_hyperparams(zoo_file, "UAVURLLC-v0")
+    steps, n_envs = int(params.pop("n_timesteps")), params.pop("n_envs", 1)
+    params["policy"] = policy
+    model = GAXNetQMIX(env=make_uav_vec_env(n_envs, seed=0), seed=0, device="cpu", **params)
+    start = time.perf_counter()
+    model.learn(steps)
+    return {f"{policy} full paper run ({steps // 20} episodes) [s]": time.perf_counter() - start}
+
+
+def main(argv: list[str] | None = None) -> None:
+    import torch
+
+    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    parser.add_argument("--skip-training", action="store_true")
+    parser.add_argument("--full-run", action="store_true", help="also time the paper's full run (GAXNet, about 10 min)")
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    machine = f"{platform.processor() or platform.machine()}, {platform.system()}, Python {platform.python_version()}"
+    machine += f", torch {torch.__version__}"
+    print(f"# machine: {machine}; torch threads: {torch.get_num_threads()}")
+    results = {f"{k} [agent-steps/s]" if "ratio" not in k else k: v for k, v in bench_envs(args.seconds).items()}
+    if not args.skip_training:
+        results.update(bench_training(args.seconds))
+    if args.full_run:
+        results.update(full_run("GAXNetPolicy", "gaxnet_qmix"))
+    width = max(len(key) for key in results)
+    for key, value in results.items():
+        print(f"{key:<{width}}  {value:>14,.2f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": machine, **results}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,23 @@
+"""Learning checks (marked slow: ``make test-slow``). Fixed seeds, small budgets, thresholds random play cannot reach."""
+
+import pytest
+
+from sb3_gaxnet import GAXNetQMIX
+from sb3_gaxnet.evaluation import RandomPolicy, evaluate
+from uav_urllc import make_uav_vec_env
+
+#: zoo_configs/gaxnet_qmix_fast.yml's learning rule (one environment here).
+TUNED = {"learning_rate": 2e-3, "gamma": 0.9, "td_lambda": 0.8, "target_update_interval": 50}
+
+
+@pytest.mark.slow
+def test_gaxnet_qmix_learns_the_uav_task_within_1000_episodes():
+    model = GAXNetQMIX("GAXNetPolicy", make_uav_vec_env(1, seed=0), seed=0, **TUNED)
+    untrained = evaluate(model, n_episodes=50, seed=1000).returns.mean()
+    model.learn(1000 * 20)  # 1 000 episodes of 20 slots
+    trained = evaluate(model, n_episodes=50, seed=1000)
+    random = evaluate(RandomPolicy(0), n_episodes=50, seed=1000).returns.mean()
+    assert random < 3.0
+    # an untrained network's constant headings already score about 9 (some UAVs fly at the centre)
+    assert trained.returns.mean() >= max(10.0, untrained + 5.0), (untrained, trained.returns.mean())
+    assert trained.summary()["time_in_range_frac"] > 0.3
