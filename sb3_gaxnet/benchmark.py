@@ -276,9 +276,9 @@ def aggregate(out: str, variant: str, hparams: str, learners: list[str]) -> str:
         rows.append(row)
         if learner in REFERENCES:
             references[label] = row["return"][0]
-        evaluations = sorted((root / learner).glob("seed_*/evaluations.npz"))
-        if evaluations:
-            loaded = [np.load(p) for p in evaluations]
+        evaluations = [run.parent / "evaluations.npz" for run in runs]  # finished runs only
+        loaded = [np.load(p) for p in evaluations if p.exists()]
+        if loaded:
             k = min(len(d["iterations"]) for d in loaded)
             curves[label] = (loaded[0]["iterations"][:k], np.array([d["returns"][:k].mean(axis=1) for d in loaded]))
         with np.load(runs[0].parent / "final.npz") as data:
@@ -305,7 +305,59 @@ def aggregate(out: str, variant: str, hparams: str, learners: list[str]) -> str:
         plotting.plot_urllc_per_slot(finals, figures / "urllc_per_slot.png")
     if any(result.attention is not None for result in trained.values()):
         plotting.plot_attention(trained, figures / "attention.png")
+    comparison = paper_comparison({row["learner"]: row for row in rows}, curves)
+    if comparison:
+        (root / "paper_comparison.md").write_text(comparison + "\n")
+        table += "\n\n" + comparison
     return table
+
+
+def paper_comparison(rows: dict[str, dict[str, Any]], curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
+    """The paper's claims (Sec. IV) next to what the runs measured (Markdown); empty without GAXNet and QMIX."""
+    from sb3_gaxnet import plotting
+
+    gax, qmix = rows.get(LABELS["gaxnet"]), rows.get(LABELS["qmix"])
+    if gax is None or qmix is None:
+        return ""
+
+    def fmt(interval: tuple[float, float, float], spec: str = "{:.1f}") -> str:
+        return plotting.results_table([{"v": interval}], [("v", "v", spec)]).splitlines()[-1].strip("| ")
+
+    lines = ["| the paper | measured here (IQM over seeds [95% bootstrap CI]) |", "| --- | --- |"]
+    lines.append(f"| GAXNet converges near 26 | final return {fmt(gax['return'])} |")
+    if LABELS["gaxnet"] in curves:
+        x, y = curves[LABELS["gaxnet"]]
+        mean = y.mean(axis=0)
+        reached = int(x[np.argmax(mean >= 0.95 * mean[-1])])
+        lines.append(f"| ... by iteration 3 100 | mean curve first within 5 % of its final value at iteration {reached} |")
+    if LABELS["qmix"] in curves:
+        qx, qy = curves[LABELS["qmix"]]
+        late = qy.mean(axis=0)[qx >= 1000]
+        lines.append(
+            f"| QMIX fluctuates between -3 and 11 | mean curve after iteration 1 000 between {late.min():.1f} "
+            f"and {late.max():.1f} |"
+        )
+        if LABELS["gaxnet"] in curves:
+            common, gi, qi = np.intersect1d(x, qx, return_indices=True)
+            g_mean, q_mean = y.mean(axis=0)[gi], qy.mean(axis=0)[qi]
+            valid = q_mean > 1.0
+            lines.append(
+                f"| up to 4.5x higher reward than QMIX in training | up to {(g_mean[valid] / q_mean[valid]).max():.1f}x "
+                f"(mean curves where QMIX > 1); {gax['return'][0] / qmix['return'][0]:.2f}x at the end |"
+            )
+    q_latency, g_latency = qmix["latency_us"][0], gax["latency_us"][0]
+    lines.append(
+        f"| 6.5x lower latency than QMIX at execution | {q_latency / g_latency:.2f}x (mean over slots, infeasible "
+        f"counted at the 1 ms cap: QMIX {q_latency:.0f} us, GAXNet {g_latency:.0f} us) |"
+    )
+    attention = rows.get(LABELS["attention"])
+    if attention is not None:
+        lines.append(
+            "| attention asymmetry MSE 0.043 without exchange, 0.014 with | "
+            f"{fmt(attention['attention_asymmetry_mse'], '{:.3f}')} without exchange (w of AttentionPolicy), "
+            f"{fmt(gax['sr_asymmetry_mse'], '{:.3f}')} with (wbar of GAXNetPolicy) |"
+        )
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------------------------- command line

@@ -107,6 +107,9 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
         assert f"| {label} |" in table
     for figure in ("learning_curves", "trajectories", "urllc_per_slot", "attention"):
         assert (root / "figures" / f"{figure}.png").stat().st_size > 10_000
+    comparison = (root / "paper_comparison.md").read_text()
+    for claim in ("converges near 26", "between -3 and 11", "4.5x higher reward", "6.5x lower latency", "0.043"):
+        assert claim in comparison
     run = root / "gaxnet" / "seed_1"
     config = json.loads((run / "config.json").read_text())
     assert config["hyperparams"]["batch_size"] == 4 and config["seed"] == 1

@@ -342,3 +342,10 @@ def test_sr_weights_are_zero_for_unobservable_pairs():
     assert np.all(extras["attention"][unseen] == 0)
     seen_rows = obs["observable"].sum(-1) > 0
     np.testing.assert_allclose(extras["attention"].sum(-1)[seen_rows], 1.0, rtol=1e-5)
+
+
+def test_tensorboard_logging(tmp_path):
+    model = _small_model("RNNPolicy", tensorboard_log=str(tmp_path))
+    model.learn(200, tb_log_name="uav")
+    (run,) = tmp_path.glob("uav_1")
+    assert any(path.name.startswith("events.out.tfevents") for path in run.iterdir())
