@@ -332,9 +332,10 @@ def paper_comparison(rows: dict[str, dict[str, Any]], curves: dict[str, tuple[np
         lines.append(f"| ... by iteration 3 100 | mean curve first within 5 % of its final value at iteration {reached} |")
     if LABELS["qmix"] in curves:
         qx, qy = curves[LABELS["qmix"]]
-        late = qy.mean(axis=0)[qx >= 1000]
+        after = qx >= qx[-1] / 5  # after the first fifth of training (iteration 1 000 of 5 000)
+        late = qy.mean(axis=0)[after]
         lines.append(
-            f"| QMIX fluctuates between -3 and 11 | mean curve after iteration 1 000 between {late.min():.1f} "
+            f"| QMIX fluctuates between -3 and 11 | mean curve after iteration {int(qx[after][0])} between {late.min():.1f} "
             f"and {late.max():.1f} |"
         )
         if LABELS["gaxnet"] in curves:
