@@ -7,19 +7,19 @@ STAMP  := $(VENV)/.installed-stamp
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: install train test test-slow bench lint format reproduce clean
+.PHONY: install train test test-slow bench lint format reproduce docs clean
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev,zoo]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev,zoo,docs]"
 	@touch $(STAMP)
 
 install: $(STAMP)
 
 ## Train GAXNet-QMIX on UAVURLLC-v0 with the defaults of zoo_configs/gaxnet_qmix.yml (RL Zoo layout under logs/).
 train: $(STAMP)
-	$(PY) -m sb3_gaxnet.train --algo gaxnet_qmix --env UAVURLLC-v0 --progress -f logs $(ARGS)
+	$(PY) -m sb3_gaxnet.train --algo gaxnet_qmix --env UAVURLLC-v0 --seed 0 --progress -f logs $(ARGS)
 
 ## The default test suite (fast); `make test-slow` runs the learning checks.
 test: $(STAMP)
@@ -30,11 +30,15 @@ test-slow: $(STAMP)
 
 ## Throughput benchmarks (results go in the README).
 bench: $(STAMP)
-	$(PY) -m sb3_gaxnet.bench $(ARGS)
+	$(PY) -m sb3_gaxnet.throughput $(ARGS)
 
 ## The paper's evaluation: every learner x 5 seeds at the paper's budget, then tables and figures.
 reproduce: $(STAMP)
-	$(PY) -m sb3_gaxnet.benchmark $(ARGS)
+	$(PY) -m sb3_gaxnet.reproduce $(ARGS)
+
+## The documentation (Sphinx; warnings are errors), built into docs/_build/html.
+docs: $(STAMP)
+	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -9,7 +9,7 @@ import argparse
 import numpy as np
 
 from sb3_gaxnet import GAXNetQMIX
-from sb3_gaxnet.common.decentralized import decentralized_agents, exchange_messages, local_observation
+from sb3_gaxnet.gaxnet_qmix.decentralized import decentralized_agents, exchange_messages, local_observation
 from uav_urllc import UAVURLLCEnv
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -4,8 +4,9 @@ Importing the package registers the task's Gymnasium ids (``UAVURLLC-v0``, ``UAV
 """
 
 import uav_urllc  # noqa: F401  (registers the Gymnasium ids)
+from sb3_gaxnet.common.wrappers import PettingZooJointEnv
 from sb3_gaxnet.gaxnet_qmix import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-__all__ = ["QMIX", "AttentionPolicy", "GAXNetPolicy", "GAXNetQMIX", "RNNPolicy", "__version__"]
+__all__ = ["QMIX", "AttentionPolicy", "GAXNetPolicy", "GAXNetQMIX", "PettingZooJointEnv", "RNNPolicy", "__version__"]

@@ -1,9 +1,9 @@
-"""The paper's evaluation (Sec. IV; ``spec/gaxnet.md`` section 6), for any policy with SB3's ``predict``.
+"""The paper's evaluation (its section IV), for any policy with SB3's ``predict``.
 
 :func:`evaluate` runs a model, a policy, :class:`uav_urllc.GreedyChasePolicy`,
 :class:`RandomPolicy` or :class:`sb3_gaxnet.ps_ppo.SharedPolicyActor` on a batch of seeded
 ``UAVURLLC-v0`` episodes and records, per slot, the URLLC metrics of the served user
-(``spec/uav_urllc.md`` section 3), positions, collisions and, for attention policies, the
+(``docs/task.rst``, section Info keys), positions, collisions and, for attention policies, the
 attention weights w and the exchanged semantic representations wbar.
 
 Latency is ``inf`` in slots where no number of channel uses up to the cap (1 ms by default)
@@ -18,7 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from sb3_gaxnet.gaxnet_qmix import GAXNetQMIX
+from sb3_gaxnet.gaxnet_qmix.policies import MultiAgentQPolicy
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore
+from uav_urllc.spaces import other_agents
 
 
 class RandomPolicy:
@@ -99,15 +102,13 @@ def pairwise_matrix(values: np.ndarray) -> np.ndarray:
     """Per-pair values ``(..., N, N-1)`` (agent n, its j-th other agent) as ``(..., N, N)`` with a zero diagonal."""
     n = values.shape[-2]
     full = np.zeros((*values.shape[:-1], n), dtype=values.dtype)
-    for agent in range(n):
-        others = [m for m in range(n) if m != agent]
-        full[..., agent, others] = values[..., agent, :]
+    full[..., np.arange(n)[:, None], other_agents(n)] = values
     return full
 
 
 def attention_symmetry(weights: np.ndarray, observable: np.ndarray) -> dict[str, float]:
     """Asymmetry of the attention graph: with A[n, m] the weight n gives m, the MSE of A - A^T over
-    observable off-diagonal pairs, and max |A - A^T| there (the paper's measures)."""
+    observable off-diagonal pairs, and the largest ``|A - A^T|`` there (the paper's measures)."""
     a = pairwise_matrix(np.asarray(weights, dtype=np.float64))
     seen = pairwise_matrix(np.asarray(observable, dtype=np.float64)) > 0
     gap = (a - np.swapaxes(a, -1, -2))[seen]
@@ -118,12 +119,6 @@ def attention_symmetry(weights: np.ndarray, observable: np.ndarray) -> dict[str,
         "asymmetry_max": float(np.abs(gap).max()),
         "observable_pairs": int(gap.size),
     }
-
-
-def _policy_of(model: Any):
-    """The object whose ``act`` exposes attention extras (a model's policy, or the policy itself)."""
-    policy = getattr(model, "policy", model)
-    return policy if hasattr(policy, "act") and hasattr(getattr(policy, "q_net", None), "local_forward") else None
 
 
 def evaluate(
@@ -152,16 +147,17 @@ def evaluate(
     core.seed(seed)
     core.reset()
     obs = core.joint_observation()
-    policy = _policy_of(model)
+    policy = model.policy if isinstance(model, GAXNetQMIX) else model
+    recurrent_q = isinstance(policy, MultiAgentQPolicy)  # its attention weights are recorded too
     metric_keys = ("collisions", "n_in_range", "latency_s", "log10_error_rate", "latency_ok", "reliability_ok")
     rec: dict[str, list] = {key: [] for key in (*metric_keys, "attention", "sr")}
     positions, target, observable = [core.positions.copy()], [core.target.copy()], [obs["observable"]]
     returns = np.zeros(n_episodes)
     state, episode_start = None, np.ones(n_episodes, dtype=bool)
     for _ in range(cfg.episode_length):
-        if policy is not None:
+        if recurrent_q:
             exploration = 0.0 if deterministic else getattr(model, "exploration_rate", 0.0)
-            actions, state, extras = policy.act(obs, state, episode_start, exploration, return_extras=True)
+            actions, state, extras = policy.act_with_extras(obs, state, episode_start, exploration)
             if "attention" in extras:
                 rec["attention"].append(extras["attention"])
                 rec["sr"].append(extras["sr"])

@@ -43,6 +43,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from uav_urllc import uav_urllc_v0
+from uav_urllc.spaces import flatten_agent_observation
 
 __all__ = ["SeededVecEnv", "SharedPolicyActor", "flat_observations", "make_ps_ppo_env"]
 
@@ -67,7 +68,7 @@ class SeededVecEnv(VecEnvWrapper):
     Second repair: ``SB3VecEnvWrapper.step_wait`` merges terminations and truncations into ``dones``
     without the ``TimeLimit.truncated`` info SB3 reads, so PPO would treat the 20-slot time limit as a
     terminal state. :meth:`step_wait` takes both from ``ConcatVecEnv`` and sets
-    ``infos[i]["TimeLimit.truncated"]``, so PPO bootstraps at the time limit (``spec/uav_urllc.md`` 4.5),
+    ``infos[i]["TimeLimit.truncated"]``, so PPO bootstraps at the time limit (``docs/task.rst``, section Episodes),
     as the package's learners do on the joint env. It also answers ``get_attr("render_mode")``, which
     SuperSuit's wrapper cannot (so ``VecMonitor`` no longer warns).
 
@@ -160,15 +161,7 @@ def flat_observations(observation: dict[str, np.ndarray]) -> np.ndarray:
     if not isinstance(observation, dict) or any(key not in observation for key in JOINT_KEYS):
         got = sorted(observation) if isinstance(observation, dict) else type(observation).__name__
         raise ValueError(f"expected a joint observation with keys {list(JOINT_KEYS)}, got {got}")
-    own, others, observable = (np.asarray(observation[key], dtype=np.float32) for key in JOINT_KEYS)
-    lead = own.shape[:-1]  # (..., N)
-    if own.ndim < 2 or others.shape[:-2] != lead or observable.shape != others.shape[:-1]:
-        raise ValueError(
-            "joint observation shapes do not match: expected own (..., N, d), others (..., N, N - 1, p) and "
-            f"observable (..., N, N - 1), got own {own.shape}, others {others.shape}, observable {observable.shape}"
-        )
-    pairs = np.concatenate([others, observable[..., None]], axis=-1).reshape(*lead, -1)
-    return np.concatenate([own, pairs], axis=-1)
+    return flatten_agent_observation(*(np.asarray(observation[key], dtype=np.float32) for key in JOINT_KEYS))
 
 
 class SharedPolicyActor:

@@ -9,8 +9,12 @@ rl_zoo3 reads its algorithms from ``rl_zoo3.utils.ALGOS`` and its samplers from
 
 from __future__ import annotations
 
+import ast
 import importlib.resources
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from sb3_gaxnet.gaxnet_qmix import QMIX, GAXNetQMIX
 
@@ -18,12 +22,71 @@ from sb3_gaxnet.gaxnet_qmix import QMIX, GAXNetQMIX
 ALGORITHMS = {"gaxnet_qmix": GAXNetQMIX, "qmix": QMIX}
 
 
-def config_path(algo: str) -> str:
-    """The packaged hyperparameter file of ``algo`` (``zoo_configs/<algo>.yml``)."""
-    path = importlib.resources.files("sb3_gaxnet.zoo_configs") / f"{algo}.yml"
+def packaged_configs() -> list[str]:
+    """The names of the packaged hyperparameter files (``zoo_configs/<name>.yml``)."""
+    folder = importlib.resources.files("sb3_gaxnet.zoo_configs")
+    return sorted(entry.name[: -len(".yml")] for entry in folder.iterdir() if entry.name.endswith(".yml"))
+
+
+def config_path(name: str) -> str:
+    """The packaged hyperparameter file ``zoo_configs/<name>.yml`` (``name`` with or without ``.yml``)."""
+    name = name[: -len(".yml")] if name.endswith(".yml") else name
+    path = importlib.resources.files("sb3_gaxnet.zoo_configs") / f"{name}.yml"
     if not path.is_file():
-        raise FileNotFoundError(f"no hyperparameter file for algo {algo!r} in zoo_configs/")
+        raise FileNotFoundError(f"no packaged hyperparameter file {name!r}; the packaged ones are {packaged_configs()}")
     return str(path)
+
+
+def resolve_config(conf_file: str) -> str:
+    """A ``--conf-file`` value as a path: an existing file as it is, else a packaged file by name
+    (``gaxnet_qmix_fast``, ``gaxnet_qmix_fast.yml`` or ``zoo_configs/gaxnet_qmix_fast.yml`` from any folder)."""
+    if Path(conf_file).is_file():
+        return conf_file
+    try:
+        return config_path(Path(conf_file).name)
+    except FileNotFoundError:
+        raise FileNotFoundError(
+            f"--conf-file {conf_file!r} is neither a file nor a packaged hyperparameter file; "
+            f"the packaged ones are {packaged_configs()}"
+        ) from None
+
+
+def _literal(node: ast.expr) -> Any:
+    """A Python literal, where ``dict(key=value, ...)`` of literals counts as one (nested too)."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        if any(keyword.arg is None for keyword in node.keywords):
+            raise ValueError("dict(**kwargs) is not supported")
+        return {keyword.arg: _literal(keyword.value) for keyword in node.keywords}
+    if isinstance(node, ast.List):
+        return [_literal(element) for element in node.elts]
+    return ast.literal_eval(node)
+
+
+def parse_policy_kwargs(text: str) -> dict[str, Any]:
+    """The Zoo's ``policy_kwargs`` string (``"dict(hidden_dim=64)"`` or ``"{'hidden_dim': 64}"``), parsed
+    safely: only literals and ``dict(...)`` of literals, never evaluated as code."""
+    try:
+        value = _literal(ast.parse(text, mode="eval").body)
+    except (SyntaxError, ValueError) as error:
+        raise ValueError(
+            f"policy_kwargs {text!r} must be dict(...) or a {{...}} of literals (numbers, strings, lists, dicts): {error}"
+        ) from None
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs {text!r} must be a dict, got {type(value).__name__}")
+    return value
+
+
+def load_hyperparams(name: str, env_id: str) -> dict[str, Any]:
+    """The hyperparameters of ``env_id`` in the packaged file ``zoo_configs/<name>.yml`` (falling back to
+    ``UAVURLLC-v0``), as constructor arguments: ``policy_kwargs`` parsed, ``train_freq`` a tuple."""
+    with open(config_path(name)) as f:
+        table = yaml.safe_load(f)
+    params = dict(table.get(env_id) or table["UAVURLLC-v0"])
+    if isinstance(params.get("policy_kwargs"), str):
+        params["policy_kwargs"] = parse_policy_kwargs(params["policy_kwargs"])
+    if isinstance(params.get("train_freq"), list):
+        params["train_freq"] = tuple(params["train_freq"])
+    return params
 
 
 def sample_gaxnet_qmix_params(trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -61,9 +124,16 @@ def register_algorithms() -> None:
 
 
 def zoo_argv(argv: list[str]) -> list[str]:
-    """``argv`` with ``--conf-file zoo_configs/<algo>.yml`` added for the package's algorithms if absent."""
-    if any(arg in ("-conf", "--conf-file") or arg.startswith("--conf-file=") for arg in argv):
-        return argv
+    """``argv`` with ``--conf-file`` resolved by :func:`resolve_config`, or set to ``zoo_configs/<algo>.yml``
+    for the package's algorithms if absent."""
+    argv = list(argv)
+    for i, arg in enumerate(argv):
+        if arg in ("-conf", "--conf-file") and i + 1 < len(argv):
+            argv[i + 1] = resolve_config(argv[i + 1])
+            return argv
+        if arg.startswith("--conf-file="):
+            argv[i] = "--conf-file=" + resolve_config(arg.split("=", 1)[1])
+            return argv
     algo = None
     for i, arg in enumerate(argv):
         if arg == "--algo" and i + 1 < len(argv):

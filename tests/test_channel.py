@@ -1,4 +1,4 @@
-"""The channel model against the reference values of spec/uav_urllc.md sections 2.1 and 3."""
+"""The channel model against the reference values of docs/task.rst (sections Channel model and Reference values)."""
 
 import numpy as np
 import pytest

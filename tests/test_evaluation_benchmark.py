@@ -84,7 +84,7 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     command = [
         sys.executable,
         "-m",
-        "sb3_gaxnet.benchmark",
+        "sb3_gaxnet.reproduce",
         "--smoke",
         "--out",
         str(tmp_path),

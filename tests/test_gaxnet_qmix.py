@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 import sb3_gaxnet  # noqa: F401
 from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
 from sb3_gaxnet.common.spaces import pair_transpose_index
+from sb3_gaxnet.gaxnet_qmix.type_aliases import AttentionState
 from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
 
 POLICIES = ["GAXNetPolicy", "AttentionPolicy", "RNNPolicy"]
@@ -167,7 +168,7 @@ def test_predict_with_and_without_batch_dimension():
     obs, _ = env.reset(seed=0)
     actions, state = model.predict(obs, deterministic=True)
     assert actions.shape == (4,) and env.action_space.contains(actions)
-    assert state[0].shape == (1, 4, 64) and state[1].shape == (1, 4, 3)
+    assert state.hidden.shape == (1, 4, 64) and state.sent.shape == (1, 4, 3)
     batched = {key: np.stack([value, value]) for key, value in obs.items()}
     actions2, _ = model.predict(batched, deterministic=True)
     assert actions2.shape == (2, 4) and np.array_equal(actions2[0], actions)
@@ -319,12 +320,12 @@ def test_sr_exchange_passes_m_previous_weight_to_n_only():
     observable[0, 2, :] = 0.0  # agent 2 observes nobody; the others observe everybody
     obs_tensor["observable"] = observable
     with th.no_grad():
-        base, _, _ = net(obs_tensor, (z, w_bar))
+        base, _, _ = net(obs_tensor, AttentionState(z, w_bar))
         for m, n in [(0, 1), (3, 0), (1, 3), (1, 2)]:
             k = n if n < m else n - 1  # n's position among m's others
             bumped = w_bar.clone()
             bumped[0, m, k] += 0.5
-            q, _, _ = net(obs_tensor, (z, bumped))
+            q, _, _ = net(obs_tensor, AttentionState(z, bumped))
             changed = (q - base).abs().amax(dim=-1)[0] > 1e-7
             expected = [agent == n and n != 2 for agent in range(4)]
             assert changed.tolist() == expected, (m, n, changed)
@@ -335,10 +336,10 @@ def test_sr_weights_are_zero_for_unobservable_pairs():
     venv = UAVURLLCVecEnv(8, init="random")
     venv.seed(2)
     obs = venv.reset()
-    _, state, extras = model.policy.act(obs, None, return_extras=True)
+    _, state, extras = model.policy.act_with_extras(obs, None)
     unseen = obs["observable"] == 0
     assert unseen.any() and (~unseen).any()
-    assert np.all(extras["sr"][unseen] == 0) and np.all(state[1][unseen] == 0)
+    assert np.all(extras["sr"][unseen] == 0) and np.all(state.sent[unseen] == 0)
     assert np.all(extras["attention"][unseen] == 0)
     seen_rows = obs["observable"].sum(-1) > 0
     np.testing.assert_allclose(extras["attention"].sum(-1)[seen_rows], 1.0, rtol=1e-5)

@@ -21,3 +21,15 @@ def test_gaxnet_qmix_learns_the_uav_task_within_1000_episodes():
     # an untrained network's constant headings already score about 9 (some UAVs fly at the centre)
     assert trained.returns.mean() >= max(10.0, untrained + 5.0), (untrained, trained.returns.mean())
     assert trained.summary()["time_in_range_frac"] > 0.3
+
+
+@pytest.mark.slow
+def test_qmix_learns_the_single_uav_task():
+    """One UAV (N = 1): QMIX with the tuned rule reaches the greedy chase's level (about 7.0) in 300 episodes."""
+    from sb3_gaxnet import QMIX
+
+    model = QMIX(make_uav_vec_env(8, seed=0, n_uavs=1), seed=0, gradient_steps=4, batch_size=32, **TUNED)
+    model.learn(300 * 20)
+    trained = evaluate(model, n_episodes=100, seed=20_000, n_uavs=1).returns.mean()
+    random = evaluate(RandomPolicy(0), n_episodes=100, seed=20_000, n_uavs=1).returns.mean()
+    assert random < 1.0 and trained > 5.0, (random, trained)

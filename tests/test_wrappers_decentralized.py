@@ -7,8 +7,8 @@ from coop_env import DistinctChoiceEnv
 from gymnasium.utils.env_checker import check_env
 
 from sb3_gaxnet import GAXNetQMIX
-from sb3_gaxnet.common.decentralized import decentralized_agents, exchange_messages, local_observation
 from sb3_gaxnet.common.wrappers import PettingZooJointEnv
+from sb3_gaxnet.gaxnet_qmix.decentralized import decentralized_agents, exchange_messages, local_observation
 from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env, uav_urllc_v0
 
 
@@ -121,7 +121,7 @@ def test_decentralized_execution_equals_the_joint_forward(policy, policy_kwargs)
         np.testing.assert_array_equal([action for action, _ in local], joint_actions[0])
         if expected_bits:
             sent = np.stack([message for _, message in local])
-            np.testing.assert_allclose(sent, state[1][0], atol=1e-6)  # what the joint state carries as wbar
+            np.testing.assert_allclose(sent, state.sent[0], atol=1e-6)  # what the joint state carries as wbar
             inbox = exchange_messages(sent)
         obs, _, _, _ = venv.step(joint_actions)
     assert sum(obs["observable"].ravel()) > 0  # the episode had interacting agents

@@ -27,10 +27,12 @@ def _run(args, cwd, timeout=300):
     return result.stdout
 
 
-def test_zoo_argv_adds_the_packaged_config_once():
+def test_zoo_argv_adds_the_packaged_config_once(tmp_path):
     argv = ["train.py", "--algo", "gaxnet_qmix", "--env", "UAVURLLC-v0"]
     assert zoo_argv(argv)[-2:] == ["--conf-file", config_path("gaxnet_qmix")]
-    assert zoo_argv([*argv, "--conf-file", "mine.yml"]) == [*argv, "--conf-file", "mine.yml"]
+    mine = tmp_path / "mine.yml"
+    mine.write_text("{}")
+    assert zoo_argv([*argv, "--conf-file", str(mine)]) == [*argv, "--conf-file", str(mine)]
     assert zoo_argv(["train.py", "--algo", "ppo"]) == ["train.py", "--algo", "ppo"]
     assert convert_gaxnet_qmix_params({"hidden_dim": 32, "gamma": 0.9}) == {"gamma": 0.9, "policy_kwargs": {"hidden_dim": 32}}
 
@@ -129,6 +131,7 @@ def test_zoo_optimize_two_trials(tmp_path):
         ("quickstart.py", ["--episodes", "3", "--save-path", "model"], "GAXNet-QMIX after 3 episodes"),
         ("qmix_vs_gaxnet.py", ["--episodes", "3"], "asymmetry MSE"),
         ("decentralized_execution.py", ["--episodes", "3"], "each UAV sends 96 bits per slot"),
+        ("deploy_on_more_uavs.py", ["--episodes", "8", "--eval-episodes", "2"], "| UAVURLLC8-v0 | 8 |"),
     ],
 )
 def test_examples_run(tmp_path, script, args, expected):

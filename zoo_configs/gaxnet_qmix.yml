@@ -4,7 +4,7 @@
 #
 # UAVURLLC-v0: the paper's Table I (NOT TUNED): 5 000 training iterations of one episode, batch 64
 # episodes, lr 8e-4, J1 = 64, J2 = 32, epsilon 0.3 annealed over the first 1 000 episodes (to 0.05);
-# what the paper leaves open follows spec/gaxnet.md: gamma 0.99, hard target copy every 200 episodes,
+# what the paper leaves open follows docs/algorithm.rst: gamma 0.99, hard target copy every 200 episodes,
 # Adam, a buffer of 5 000 episodes, one-step targets.
 UAVURLLC-v0: &paper
   n_timesteps: !!float 1e5

@@ -13,6 +13,7 @@ The PettingZoo face is :mod:`uav_urllc.uav_urllc_v0`.
 
 from gymnasium.envs.registration import register, registry
 
+from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import ACTION_NAMES, ACTION_VECTORS, METRIC_KEYS, UAVURLLCCore
 from uav_urllc.env import UAVURLLCEnv, UAVURLLCSingleEnv
@@ -20,7 +21,7 @@ from uav_urllc.policies import GreedyChasePolicy
 from uav_urllc.rendering import plot_trajectories, record_episode, render_frame
 from uav_urllc.vector import UAVURLLCVecEnv, UAVURLLCVectorEnv, make_uav_vec_env
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: Registered joint-task ids and their config overrides (all share the joint entry points).
 JOINT_ENV_IDS = {
@@ -53,6 +54,7 @@ __all__ = [
     "UAVURLLCSingleEnv",
     "UAVURLLCVecEnv",
     "UAVURLLCVectorEnv",
+    "URLLCMetricsCallback",
     "make_uav_vec_env",
     "plot_trajectories",
     "record_episode",

@@ -4,26 +4,73 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from functools import cached_property
+
+import numpy as np
 
 from uav_urllc import channel
 
 INITS = ("corners", "perimeter", "random")
 TARGET_MOTIONS = ("circle", "static", "random_waypoint")
 
-# Random sequential placement jams at about 0.547 of the plane covered by discs of diameter d_i.
-_RSA_JAMMING_DENSITY = 0.547
+#: Largest supported ``n_uavs``. Observations, the state and the pair distances grow as N^2 per
+#: environment (the state has 2 (N (4 N + 6) + 2) entries: 526 348 floats for N = 256), so a batch of
+#: a few environments at this size still fits in tens of MB.
+MAX_UAVS = 256
+
+#: The spacing of the ``init="random"`` fallback lattice exceeds ``collision_distance`` by this
+#: relative margin, so that rounding never brings two lattice points closer than ``collision_distance``.
+_LATTICE_MARGIN = 1e-6
+# Row and column counts are clamped here before rounding, so that a tiny collision_distance cannot
+# overflow them (capacities that large exceed MAX_UAVS anyway).
+_LATTICE_MAX_COUNT = 2**40
+
+
+def lattice_shape(grid_size: float, collision_distance: float) -> tuple[float, float, int, int, int]:
+    """The triangular lattice of the ``init="random"`` fallback, in the grid ``[0, L]^2``.
+
+    Row r (r = 0, 1, ...) lies at y = r h, h = s sqrt(3) / 2; even rows hold the points x = 0, s, 2 s,
+    ...; odd rows x = s / 2, 3 s / 2, ...; every coordinate is at most L. Neighbouring points are s
+    apart, with s = ``collision_distance`` (1 + 1e-6).
+
+    :param grid_size: side L of the grid (> 0)
+    :param collision_distance: the minimum distance between points (> 0)
+    :return: spacing s, row step h, number of rows, points in an even row, points in an odd row
+    """
+    if not (grid_size > 0 and collision_distance > 0):
+        raise ValueError(
+            f"lattice_shape needs grid_size > 0 and collision_distance > 0, got {grid_size!r} and {collision_distance!r}"
+        )
+    spacing = collision_distance * (1 + _LATTICE_MARGIN)
+    row_step = spacing * math.sqrt(3) / 2
+
+    def count(ratio: float) -> int:
+        return math.floor(min(ratio, _LATTICE_MAX_COUNT)) + 1 if ratio >= 0 else 0
+
+    return spacing, row_step, count(grid_size / row_step), count(grid_size / spacing), count(grid_size / spacing - 0.5)
+
+
+def random_init_capacity(grid_size: float, collision_distance: float) -> int:
+    """The most UAVs ``init="random"`` places on a grid of side ``grid_size``, ``collision_distance`` apart.
+
+    It is the number of points of the fallback lattice (:func:`lattice_shape`): placement cannot fail
+    up to it, since the lattice alone holds that many UAVs at least ``collision_distance`` apart.
+    56 with the defaults (:data:`RANDOM_INIT_CAPACITY`).
+    """
+    _, _, rows, even, odd = lattice_shape(grid_size, collision_distance)
+    return (rows + 1) // 2 * even + rows // 2 * odd
 
 
 @dataclasses.dataclass(frozen=True)
 class UAVURLLCConfig:
-    """Parameters of the UAV URLLC task (``spec/uav_urllc.md`` section 0); lengths in m, times in s.
+    """Parameters of the UAV URLLC task (``docs/task.rst``, section Parameters); lengths in m, times in s.
 
     Fields marked *choice* are ours where the paper is silent or contradicts itself; the README
     explains each. The URLLC range ``urllc_range`` is derived from the link budget (938.35 m with
     the defaults), not set directly.
 
-    :param n_uavs: number of UAVs N (paper: 4)
+    :param n_uavs: number of UAVs N, at most :data:`MAX_UAVS` = 256 (paper: 4)
     :param grid_size: side L of the square grid [0, L]^2 (paper: 3750)
     :param altitude: UAV altitude h (*choice*: 220, the calibration that gives the paper's 938 m range)
     :param uav_speed: UAV speed (paper: 45 km/h)
@@ -34,7 +81,12 @@ class UAVURLLCConfig:
     :param observation_radius: UAVs observe each other within this distance (*choice*: L / 2)
     :param init: initial UAV positions: ``"corners"`` (N <= 4, the grid's corners; default),
         ``"perimeter"`` (N points evenly spaced along the boundary from (0, 0)) or ``"random"``
-        (uniform, every pair at least ``collision_distance`` apart) (*choice*)
+        (uniform, every pair at least ``collision_distance`` apart) (*choice*). ``"random"`` places
+        at most :func:`random_init_capacity` UAVs (:data:`RANDOM_INIT_CAPACITY` = 56 on the default
+        3750 m grid with 563 m collision distance): it draws one UAV at a time by rejection sampling,
+        and should 10 000 draws of a UAV all collide, it puts the remaining UAVs on randomly chosen
+        free points of a triangular lattice of spacing ``collision_distance`` (or, if too few are
+        free, all UAVs on the lattice), so a reset never fails.
     :param target_motion: ``"circle"`` (orbit of ``target_orbit_radius`` around the centre, random
         phase and direction per episode; default), ``"static"`` (at the centre) or
         ``"random_waypoint"`` (straight legs between waypoints uniform in the orbit disc) (*choice*)
@@ -58,6 +110,11 @@ class UAVURLLCConfig:
     :param reward_approach: r^{n,c} outside the range but closer than one slot earlier (paper: 0.05)
     :param reward_otherwise: r^{n,c} otherwise (paper: -0.01)
     :param collision_penalty: r^{i,n,m} per ordered colliding pair (paper: -0.5, so -1 per pair)
+    :param time_feature: make the task an explicit finite-horizon one (beyond the paper; Pardo et al.
+        2018, "Time Limits in Reinforcement Learning"): every UAV's own features and the global state
+        end with the remaining fraction of the episode (T - t) / T, and the last slot is a
+        termination instead of a truncation (``docs/task.rst``, section Time feature). Rewards,
+        dynamics and random streams do not change.
     """
 
     n_uavs: int = 4
@@ -91,8 +148,11 @@ class UAVURLLCConfig:
     reward_approach: float = 0.05
     reward_otherwise: float = -0.01
     collision_penalty: float = -0.5
+    time_feature: bool = False
 
     def __post_init__(self) -> None:
+        self._convert_numpy_scalars()
+
         def require(ok: bool, field: str, expected: str) -> None:
             if not ok:
                 raise ValueError(f"{field} must be {expected}, got {getattr(self, field)!r}")
@@ -101,9 +161,15 @@ class UAVURLLCConfig:
             return isinstance(value, int) and not isinstance(value, bool)
 
         def is_real(value) -> bool:
-            return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                return False
+            try:
+                return math.isfinite(value)
+            except OverflowError:  # an int too large for a float
+                return False
 
         require(is_int(self.n_uavs) and self.n_uavs >= 1, "n_uavs", "an integer >= 1")
+        require(self.n_uavs <= MAX_UAVS, "n_uavs", f"at most MAX_UAVS = {MAX_UAVS}")
         require(is_int(self.episode_length) and self.episode_length >= 1, "episode_length", "an integer >= 1")
         require(is_int(self.payload_bits) and self.payload_bits >= 1, "payload_bits", "an integer >= 1")
         require(is_int(self.max_channel_uses) and self.max_channel_uses >= 1, "max_channel_uses", "an integer >= 1")
@@ -137,6 +203,7 @@ class UAVURLLCConfig:
             require(is_real(getattr(self, name)), name, "a finite number")
         require(is_real(self.target_error_rate) and 0 < self.target_error_rate < 1, "target_error_rate", "in (0, 1)")
         require(isinstance(self.normalize_obs, bool), "normalize_obs", "a bool")
+        require(isinstance(self.time_feature, bool), "time_feature", "a bool")
         require(self.init in INITS, "init", f"one of {INITS}")
         require(self.target_motion in TARGET_MOTIONS, "target_motion", f"one of {TARGET_MOTIONS}")
         require(
@@ -149,13 +216,35 @@ class UAVURLLCConfig:
                 f"init='corners' places at most 4 UAVs, got n_uavs={self.n_uavs}; use init='perimeter' or init='random'"
             )
         if self.init == "random" and self.n_uavs > 1 and self.collision_distance > 0:
-            disc_area = math.pi * self.collision_distance**2 / 4
-            capacity = _RSA_JAMMING_DENSITY * (self.grid_size + self.collision_distance) ** 2 / disc_area
+            capacity = random_init_capacity(self.grid_size, self.collision_distance)
             if self.n_uavs > capacity:
                 raise ValueError(
                     f"init='random' cannot place n_uavs={self.n_uavs} UAVs at least collision_distance="
-                    f"{self.collision_distance} m apart on a {self.grid_size} m grid (at most about {int(capacity)})"
+                    f"{self.collision_distance} m apart on a {self.grid_size} m grid (at most {capacity})"
                 )
+
+    def _convert_numpy_scalars(self) -> None:
+        """Turn numbers of other types (numpy scalars, fractions) into plain ``int``, ``float`` and ``bool``.
+
+        Integral numbers become ``int`` (in a float field too, as a Python int stays), other real
+        numbers ``float`` (an int field then rejects them); bools (Python or numpy) are left alone in
+        numeric fields, so that validation rejects them.
+        """
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if type(value) in (int, float, bool, str):
+                continue
+            if field.type in ("int", "float") and isinstance(value, numbers.Integral) and not isinstance(value, bool):
+                value = int(value)
+            elif field.type in ("int", "float") and isinstance(value, numbers.Real) and not isinstance(value, bool):
+                value = float(value)
+            elif field.type == "bool" and isinstance(value, np.bool_):
+                value = bool(value)
+            elif field.type == "str" and isinstance(value, str):
+                value = str(value)
+            else:
+                continue
+            object.__setattr__(self, field.name, value)
 
     # ---- derived quantities (computed once per config) ----
     @property
@@ -205,8 +294,19 @@ class UAVURLLCConfig:
         )
 
     @property
-    def own_dim(self) -> int:
+    def kinematic_dim(self) -> int:
+        """Own features of a UAV about positions (10): position, vector to the user and its length, at t and t - 1."""
         return 10
+
+    @property
+    def time_dim(self) -> int:
+        """Entries of the time feature (T - t) / T: 1 with ``time_feature``, else 0."""
+        return 1 if self.time_feature else 0
+
+    @property
+    def own_dim(self) -> int:
+        """Own features of a UAV: the kinematic ones, then the time feature if any (10, or 11 with ``time_feature``)."""
+        return self.kinematic_dim + self.time_dim
 
     @property
     def pair_dim(self) -> int:
@@ -214,14 +314,27 @@ class UAVURLLCConfig:
 
     @property
     def flat_obs_dim(self) -> int:
-        """Length of the paper's per-agent observation o^n_t (22 for N = 4)."""
+        """Length of the paper's per-agent observation o^n_t (22 for N = 4; 23 with ``time_feature``)."""
         return self.own_dim + (self.pair_dim + 1) * (self.n_uavs - 1)
 
     @property
     def state_dim(self) -> int:
-        """Length of the global state s_t (180 for N = 4)."""
-        return 2 * (self.n_uavs * self.flat_obs_dim + 2)
+        """Length of the global state s_t (180 for N = 4; 181 with ``time_feature``).
+
+        The state holds every o^n_t and o^n_{t-1} without its time feature, and the time feature
+        once at the end.
+        """
+        return 2 * (self.n_uavs * (self.flat_obs_dim - self.time_dim) + 2) + self.time_dim
+
+    @property
+    def time_limit_is_terminal(self) -> bool:
+        """Whether the end of an episode is a termination (``time_feature``) rather than a truncation."""
+        return self.time_feature
 
     def replace(self, **changes) -> UAVURLLCConfig:
         """A copy with ``changes`` applied (and validated)."""
         return dataclasses.replace(self, **changes)
+
+
+#: The most UAVs ``init="random"`` places with the default ``grid_size`` and ``collision_distance`` (56).
+RANDOM_INIT_CAPACITY = random_init_capacity(UAVURLLCConfig.grid_size, UAVURLLCConfig.collision_distance)

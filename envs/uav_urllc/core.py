@@ -14,14 +14,15 @@ from collections.abc import Sequence
 import numpy as np
 
 from uav_urllc import channel
-from uav_urllc.config import UAVURLLCConfig
+from uav_urllc.config import MAX_UAVS, UAVURLLCConfig, lattice_shape
+from uav_urllc.spaces import flatten_agent_observation, other_agents, split_agent_observation
 
 _S = 1.0 / np.sqrt(2.0)
 #: Unit vectors of the 8 compass actions: E, W, N, S, NE, NW, SE, SW.
 ACTION_VECTORS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [_S, _S], [-_S, _S], [_S, -_S], [-_S, -_S]])
 ACTION_NAMES = ("E", "W", "N", "S", "NE", "NW", "SE", "SW")
 
-#: Keys of the per-slot URLLC metrics (spec section 3), reported in every step's ``info``.
+#: Keys of the per-slot URLLC metrics (``docs/task.rst``, section Info keys), reported in every step's ``info``.
 METRIC_KEYS = (
     "latency_s",
     "log10_error_rate",
@@ -33,6 +34,10 @@ METRIC_KEYS = (
     "reliability_ok",
 )
 
+#: Seeds are the keys of SplitMix64 streams: integers 0 <= seed < SEED_BOUND = 2**64, each a distinct
+#: stream (larger seeds would alias smaller ones, so they are rejected, as are negative ones).
+SEED_BOUND = 2**64
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
@@ -43,6 +48,30 @@ def _mix64(z: np.ndarray) -> np.ndarray:
     z = (z ^ (z >> np.uint64(30))) * _MIX1
     z = (z ^ (z >> np.uint64(27))) * _MIX2
     return z ^ (z >> np.uint64(31))
+
+
+def validate_seed(seed, num_envs: int = 1) -> int:
+    """``seed`` as a plain ``int``, checked for every face of the task.
+
+    A seed is an integer (Python or numpy, not a bool) with ``0 <= seed`` and ``seed + num_envs - 1 < 2**64``
+    (:data:`SEED_BOUND`), since environment i of a batch seeded ``seed`` gets ``seed + i``.
+
+    :param seed: the seed to check (``None`` is the caller's business)
+    :param num_envs: the number of consecutive seeds ``seed, seed + 1, ...`` that must all be valid
+    :raises ValueError: naming the seed and the valid range otherwise
+    """
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an integer in [0, 2**64) or None, got {seed!r}")
+    seed = int(seed)
+    if num_envs <= 1:
+        if not 0 <= seed < SEED_BOUND:
+            raise ValueError(f"seed must be an integer in [0, 2**64) or None, got {seed!r}")
+    elif not 0 <= seed <= SEED_BOUND - num_envs:
+        raise ValueError(
+            f"seed must be an integer with 0 <= seed and seed + {num_envs - 1} < 2**64 (environment i of "
+            f"{num_envs} gets seed + i), got {seed!r}"
+        )
+    return seed
 
 
 class BatchedRandom:
@@ -58,13 +87,7 @@ class BatchedRandom:
         index = np.arange(len(self.keys)) if index is None else np.asarray(index)
         if len(seeds) != len(index):
             raise ValueError(f"expected {len(index)} seeds, got {len(seeds)}")
-        raw = []
-        for seed in seeds:
-            if seed is None:
-                seed = secrets.randbits(64)
-            if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-                raise ValueError(f"seeds must be non-negative integers or None, got {seed!r}")
-            raw.append(int(seed) % 2**64)
+        raw = [secrets.randbits(64) if seed is None else validate_seed(seed) for seed in seeds]
         self.keys[index] = _mix64(np.array(raw, dtype=np.uint64) + _GOLDEN)
         self.counters[index] = 0
 
@@ -74,6 +97,14 @@ class BatchedRandom:
         self.counters[index] += np.uint64(size)
         bits = _mix64(self.keys[index, None] + steps * _GOLDEN)
         return (bits >> np.uint64(11)).astype(np.float64) * (1.0 / 2**53)
+
+    def unread(self, index: np.ndarray, counts: np.ndarray) -> None:
+        """Step the streams of ``index`` back by ``counts`` uniforms, which the next draws repeat.
+
+        Draws are counter-based, so one draw of ``a + b`` uniforms gives the same numbers as a draw
+        of ``a`` followed by a draw of ``b``; drawing ahead and unreading the surplus changes nothing.
+        """
+        self.counters[index] -= np.asarray(counts, dtype=np.uint64)
 
 
 def initial_positions(config: UAVURLLCConfig) -> np.ndarray:
@@ -89,10 +120,30 @@ def initial_positions(config: UAVURLLCConfig) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+def placement_lattice(config: UAVURLLCConfig, limit: int = 4 * MAX_UAVS) -> np.ndarray:
+    """Points of the ``init="random"`` fallback lattice (:func:`uav_urllc.config.lattice_shape`): shape (P, 2).
+
+    Rows in increasing y, points in increasing x, every pair at least ``collision_distance`` apart,
+    all in ``[0, L]^2``. Only the first rows, ``limit`` points per row at most, are listed, up to the
+    row that reaches ``limit`` points in all: so there are at least ``min(limit, capacity)`` points,
+    where capacity is :func:`uav_urllc.config.random_init_capacity`.
+    """
+    spacing, row_step, rows, even, odd = lattice_shape(config.grid_size, config.collision_distance)
+    points, total = [], 0
+    for r in range(rows):
+        count = min(even if r % 2 == 0 else odd, limit)
+        x = (0.5 * (r % 2) + np.arange(count)) * spacing
+        points.append(np.stack([x, np.full(count, r * row_step)], axis=-1))
+        total += count
+        if total >= limit:
+            break
+    return np.clip(np.concatenate(points), 0.0, config.grid_size)
+
+
 def team_reward(
     config: UAVURLLCConfig, d_target: np.ndarray, d_prev: np.ndarray, d_pairs: np.ndarray, urllc_range: float | None = None
 ) -> np.ndarray:
-    """The paper's team reward r_t (spec section 5), batched.
+    """The paper's team reward r_t (``docs/task.rst``, section Reward), batched.
 
     r_t = sum_n r^{n,c}_t + sum_n sum_{m != n} r^{i,n,m}_t, where r^{n,c} is ``reward_in_range`` when
     d^{n,c}_t < d_c, ``reward_approach`` when d_c <= d^{n,c}_t < d^{n,c}_{t-1} and ``reward_otherwise``
@@ -139,7 +190,8 @@ class UAVURLLCCore:
         self._centre = np.full(2, config.grid_size / 2)
         self._action_steps = ACTION_VECTORS * config.uav_step
         # others_index[n, j] is agent n's j-th other agent m (m != n, increasing m).
-        self.others_index = np.array([[m for m in range(n) if m != k] for k in range(n)], dtype=np.int64).reshape(n, n - 1)
+        self.others_index = other_agents(n)
+        self._lattice: np.ndarray | None = None  # the init="random" fallback lattice, built when first needed
 
         self.positions = np.zeros((b, n, 2))
         self.prev_positions = np.zeros((b, n, 2))
@@ -155,9 +207,16 @@ class UAVURLLCCore:
 
     # ------------------------------------------------------------------ seeding and reset
     def seed(self, seeds: Sequence[int | None] | int | None = None) -> None:
-        """Seed every environment: a sequence of B seeds, or one int ``s`` (environment i gets ``s + i``)."""
-        if seeds is None or isinstance(seeds, (int, np.integer)):
-            seeds = [None if seeds is None else int(seeds) + i for i in range(self.num_envs)]
+        """Seed every environment: a sequence of B seeds, or one int ``s`` (environment i gets ``s + i``).
+
+        Seeds are integers in ``[0, 2**64)`` (:data:`SEED_BOUND`), so ``s + B - 1`` must be below 2**64;
+        ``None`` draws fresh entropy. Anything else raises a ``ValueError``.
+        """
+        if seeds is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seeds, (int, np.integer, np.bool_)):  # bools are rejected by validate_seed
+            base = validate_seed(seeds, self.num_envs)
+            seeds = [base + i for i in range(self.num_envs)]
         self.rng.seed(list(seeds))
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -205,23 +264,54 @@ class UAVURLLCCore:
         return self._centre + cfg.target_orbit_radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 
     def _random_positions(self, index: np.ndarray, max_rounds: int = 10_000) -> np.ndarray:
-        """Uniform positions, rejection-sampled one UAV at a time so every pair is >= d_i apart."""
+        """Uniform positions, rejection-sampled one UAV at a time so every pair is >= d_i apart.
+
+        An environment whose UAV k collides in all ``max_rounds`` draws gets its remaining UAVs from
+        the fallback lattice instead (:meth:`_lattice_fallback`), so placement never fails for a valid
+        config (``n_uavs`` at most :func:`uav_urllc.config.random_init_capacity`).
+        """
         cfg = self.config
         positions = np.zeros((len(index), cfg.n_uavs, 2))
+        active = np.arange(len(index))  # environments still rejection sampling
         for k in range(cfg.n_uavs):
-            pending = np.arange(len(index))
-            for _ in range(max_rounds):
-                positions[pending, k] = cfg.grid_size * self.rng.uniform(index[pending], 2)
-                gaps = np.linalg.norm(positions[pending, :k] - positions[pending, k : k + 1], axis=-1)
-                pending = pending[(gaps < cfg.collision_distance).any(axis=-1)]
-                if pending.size == 0:
-                    break
-            else:
-                raise RuntimeError(
-                    f"could not place UAV {k} at least {cfg.collision_distance} m from the others in "
-                    f"{max_rounds} draws; lower n_uavs or collision_distance"
-                )
+            pending, rounds, chunk = active, 0, 1
+            # Draw one candidate after the other, as if in a loop of max_rounds draws of 2 uniforms,
+            # but in chunks of growing size (the surplus after the first hit is unread): the same
+            # stream and positions as one draw at a time, without thousands of rounds for a full grid.
+            while pending.size and rounds < max_rounds:
+                chunk = min(chunk, max_rounds - rounds)
+                draws = cfg.grid_size * self.rng.uniform(index[pending], 2 * chunk).reshape(len(pending), chunk, 2)
+                gaps = np.linalg.norm(positions[pending, None, :k] - draws[:, :, None, :], axis=-1)  # (P, chunk, k)
+                fits = ~(gaps < cfg.collision_distance).any(axis=-1)
+                placed, first = fits.any(axis=-1), fits.argmax(axis=-1)
+                positions[pending[placed], k] = draws[placed, first[placed]]
+                self.rng.unread(index[pending[placed]], 2 * (chunk - 1 - first[placed]))
+                pending, rounds, chunk = pending[~placed], rounds + chunk, min(2 * chunk, 1024)
+            if pending.size:
+                for i in pending:
+                    positions[i] = self._lattice_fallback(index[i], positions[i, :k])
+                active = np.setdiff1d(active, pending)
         return positions
+
+    def _lattice_fallback(self, env: int, placed: np.ndarray) -> np.ndarray:
+        """All N positions of environment ``env`` when rejection sampling failed after the ``placed`` UAVs.
+
+        The placed UAVs stay and the others go to distinct lattice points (:func:`placement_lattice`)
+        at least d_i from them, drawn uniformly from the environment's stream; if fewer such points
+        are free, all N UAVs go to distinct random lattice points (there are at least N of them).
+        """
+        cfg = self.config
+        if self._lattice is None:
+            self._lattice = placement_lattice(cfg)
+        lattice, n, k = self._lattice, cfg.n_uavs, len(placed)
+        gaps = np.linalg.norm(lattice[:, None, :] - placed[None, :, :], axis=-1)
+        free = np.flatnonzero(~(gaps < cfg.collision_distance).any(axis=-1))
+        env_index = np.array([env])
+        if free.size >= n - k:
+            order = np.argsort(self.rng.uniform(env_index, free.size)[0], kind="stable")
+            return np.concatenate([placed, lattice[free[order[: n - k]]]])
+        order = np.argsort(self.rng.uniform(env_index, len(lattice))[0], kind="stable")
+        return lattice[order[:n]].copy()
 
     # ------------------------------------------------------------------ stepping
     def validate_actions(self, actions) -> np.ndarray:
@@ -307,7 +397,8 @@ class UAVURLLCCore:
         return np.linalg.norm(positions[:, None, :, :] - positions[:, :, None, :], axis=-1)
 
     def _update_observation(self, index: np.ndarray, first: bool, d_pairs: np.ndarray | None = None) -> None:
-        """Recompute the flat observations o^n_t of the environments in ``index`` (spec section 5)."""
+        """Recompute the flat observations o^n_t of the environments in ``index``
+        (``docs/task.rst``, section Observations and actions)."""
         n = self.config.n_uavs
         pos, prev_pos = self.positions[index], self.prev_positions[index]
         to_target = self.target[index, None, :] - pos
@@ -320,8 +411,7 @@ class UAVURLLCCore:
         dist = d_pairs[:, np.arange(n)[:, None], self.others_index]
         observable = (dist <= self.config.observation_radius).astype(np.float64)
         pairs = np.concatenate([rel, dist[..., None]], axis=-1) * observable[..., None]
-        pairs = np.concatenate([pairs, observable[..., None]], axis=-1).reshape(len(index), n, -1)
-        flat = np.concatenate([*own, pairs], axis=-1) * self._feature_scale
+        flat = flatten_agent_observation(np.concatenate(own, axis=-1), pairs, observable) * self._feature_scale
         self._prev_flat[index] = flat if first else self._flat[index]
         self._flat[index] = flat
 
@@ -337,13 +427,8 @@ class UAVURLLCCore:
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     def joint_observation(self) -> dict[str, np.ndarray]:
-        """The joint observation of ``spec/gaxnet.md`` section 1, batched: ``own``, ``others``, ``observable``, ``state``."""
+        """The joint observation, batched: ``own``, ``others``, ``observable``, ``state``
+        (``docs/algorithm.rst``, section Observation contract)."""
         cfg = self.config
-        flat = self.flat_observation()
-        pairs = flat[..., cfg.own_dim :].reshape(self.num_envs, cfg.n_uavs, cfg.n_uavs - 1, cfg.pair_dim + 1)
-        return {
-            "own": flat[..., : cfg.own_dim],
-            "others": np.ascontiguousarray(pairs[..., : cfg.pair_dim]),
-            "observable": np.ascontiguousarray(pairs[..., cfg.pair_dim]),
-            "state": self.global_state(),
-        }
+        own, others, observable = split_agent_observation(self.flat_observation(), cfg.own_dim, cfg.pair_dim)
+        return {"own": own, "others": others, "observable": observable, "state": self.global_state()}

@@ -9,8 +9,9 @@ import numpy as np
 from gymnasium import spaces
 
 from uav_urllc import spaces as task_spaces
+from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
-from uav_urllc.core import METRIC_KEYS, UAVURLLCCore
+from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
 from uav_urllc.rendering import render_frame
 
 
@@ -24,9 +25,12 @@ class _CoreEnv(gym.Env):
 
     Seeding follows Gymnasium: ``reset(seed=s)`` restarts the task's random stream from ``s``
     (the same stream a vector env gives its environment seeded ``s``); ``reset()`` continues it.
+    Seeds are integers in ``[0, 2**64)`` (Python or numpy); others raise a ``ValueError``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    #: The task's training metrics, for the algorithms that ask an env for its callbacks (GAXNetQMIX).
+    episode_metrics_callback = URLLCMetricsCallback
 
     def __init__(self, render_mode: str | None = None, config: UAVURLLCConfig | None = None, **config_kwargs) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -41,6 +45,8 @@ class _CoreEnv(gym.Env):
         return self.config.episode_length
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            seed = validate_seed(seed)
         super().reset(seed=seed)
         if seed is not None or not self._seeded:
             self.core.seed([seed if seed is not None else int(self.np_random.integers(2**63))])
@@ -68,7 +74,7 @@ class UAVURLLCEnv(_CoreEnv):
     """``UAVURLLC-v0``: N fixed-wing UAVs keep a moving ground user in URLLC range, avoiding each other.
 
     * observation: ``Dict(own=Box(N, 10), others=Box(N, N-1, 3), observable=Box(N, N-1), state=Box(S))``
-      (``spec/gaxnet.md`` section 1; S = 180 for N = 4);
+      (``docs/algorithm.rst``, section Observation contract; S = 180 for N = 4);
     * action: ``MultiDiscrete([8] * N)``, one compass move per UAV (E, W, N, S, NE, NW, SE, SW);
     * reward: the team reward of the paper; truncation after ``episode_length`` (20) slots;
     * info: the per-slot URLLC metrics (:data:`uav_urllc.core.METRIC_KEYS`).

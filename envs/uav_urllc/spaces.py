@@ -5,7 +5,74 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from uav_urllc.config import UAVURLLCConfig
+from uav_urllc.config import MAX_UAVS, UAVURLLCConfig
+
+
+def other_agents(n_agents: int) -> np.ndarray:
+    """The pair index of the observations: row n lists agent n's other agents in increasing order.
+
+    Entry ``[n, j]`` is agent n's j-th other agent m (m != n), i.e. ``j + (j >= n)``; so
+    ``others[..., n, j, :]`` and ``observable[..., n, j]`` of a joint observation describe agent
+    ``other_agents(N)[n, j]`` as seen by agent n.
+
+    :param n_agents: the number of agents N, 1 <= N <= :data:`~uav_urllc.config.MAX_UAVS`
+    :return: int64 array of shape ``(N, N - 1)``
+    """
+    if isinstance(n_agents, (bool, np.bool_)) or not isinstance(n_agents, (int, np.integer)) or n_agents < 1:
+        raise ValueError(f"n_agents must be an integer >= 1, got {n_agents!r}")
+    if n_agents > MAX_UAVS:
+        raise ValueError(f"n_agents must be at most MAX_UAVS = {MAX_UAVS}, got {n_agents!r}")
+    j = np.arange(int(n_agents) - 1, dtype=np.int64)
+    return j[None, :] + (j[None, :] >= np.arange(int(n_agents), dtype=np.int64)[:, None])
+
+
+def flatten_agent_observation(own: np.ndarray, others: np.ndarray, observable: np.ndarray) -> np.ndarray:
+    """The flat per-agent observation o^n_t from its parts, batched or not
+    (``docs/task.rst``, section Observations and actions).
+
+    ``flat[..., n, :] = concat(own[..., n, :], flatten(concat(others[..., n, :, :], observable[..., n, :, None])))``:
+    the own features, then for every other agent m in increasing order (:func:`other_agents`) its
+    pair features and observability flag. The inverse is :func:`split_agent_observation`.
+
+    :param own: ``(..., N, d)`` own features (d = 10)
+    :param others: ``(..., N, N - 1, p)`` pair features of the other agents (p = 3)
+    :param observable: ``(..., N, N - 1)`` observability flags e^{n,m}
+    :return: ``(..., N, d + (p + 1) (N - 1))``, of the arrays' common dtype (D = 22 for N = 4)
+    """
+    own, others, observable = np.asarray(own), np.asarray(others), np.asarray(observable)
+    lead = own.shape[:-1]  # (..., N)
+    if (
+        own.ndim < 2
+        or others.shape[:-2] != lead
+        or others.shape[-2:-1] != (lead[-1] - 1,)
+        or observable.shape != others.shape[:-1]
+    ):
+        raise ValueError(
+            "observation parts do not match: expected own (..., N, d), others (..., N, N - 1, p) and "
+            f"observable (..., N, N - 1), got own {own.shape}, others {others.shape}, observable {observable.shape}"
+        )
+    pairs = np.concatenate([others, observable[..., None].astype(others.dtype, copy=False)], axis=-1)
+    return np.concatenate([own, pairs.reshape(*lead, pairs.shape[-2] * pairs.shape[-1])], axis=-1)
+
+
+def split_agent_observation(
+    flat: np.ndarray, own_dim: int = 10, pair_dim: int = 3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The parts ``own``, ``others`` and ``observable`` of flat per-agent observations (see :func:`flatten_agent_observation`).
+
+    :param flat: ``(..., N, D)`` with D = ``own_dim + (pair_dim + 1) (N - 1)``
+    :return: ``own`` ``(..., N, own_dim)``, ``others`` ``(..., N, N - 1, pair_dim)`` and ``observable``
+        ``(..., N, N - 1)``, contiguous copies
+    """
+    flat = np.asarray(flat)
+    if flat.ndim < 2 or (flat.shape[-1] - own_dim) != (pair_dim + 1) * (flat.shape[-2] - 1):
+        raise ValueError(f"flat observations must have shape (..., N, {own_dim} + {pair_dim + 1} (N - 1)), got {flat.shape}")
+    pairs = flat[..., own_dim:].reshape(*flat.shape[:-1], flat.shape[-2] - 1, pair_dim + 1)
+    return (
+        np.ascontiguousarray(flat[..., :own_dim]),
+        np.ascontiguousarray(pairs[..., :pair_dim]),
+        np.ascontiguousarray(pairs[..., pair_dim]),
+    )
 
 
 def _own_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -21,7 +88,8 @@ def _pair_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def flat_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of the flat per-agent observation o^n_t (spec section 5), in observation units."""
+    """Bounds of the flat per-agent observation o^n_t, in observation units
+    (``docs/task.rst``, section Observations and actions)."""
     own_low, own_high = _own_bounds(config)
     pair_low, pair_high = _pair_bounds(config)
     n_others = config.n_uavs - 1  # each other agent adds its pair features and the flag e in {0, 1}
@@ -52,7 +120,7 @@ def state_space(config: UAVURLLCConfig) -> spaces.Box:
 
 
 def joint_observation_space(config: UAVURLLCConfig) -> spaces.Dict:
-    """The ``Dict`` joint observation of ``spec/gaxnet.md`` section 1."""
+    """The ``Dict`` joint observation (``docs/algorithm.rst``, section Observation contract)."""
     n = config.n_uavs
     own_low, own_high = _own_bounds(config)
     pair_low, pair_high = _pair_bounds(config)

@@ -3,7 +3,7 @@
 N fixed-wing UAVs keep a moving ground user inside URLLC range (error rate 1e-7 within a 39 us
 latency budget, from an air-to-ground channel and the finite-blocklength error model) while
 avoiding each other. The task of "Attention-based Reinforcement Learning for Real-Time UAV
-Semantic Communication" (Yun et al., GAXNet), as specified in ``spec/uav_urllc.md``.
+Semantic Communication" (Yun et al., GAXNet), documented in ``docs/task.rst``.
 
 .. code-block:: python
 
@@ -112,6 +112,7 @@ class UAVURLLCParallelEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start an episode; ``seed`` (an integer in ``[0, 2**64)``, else a ``ValueError``) restarts the random stream."""
         if seed is not None or not self._seeded:
             self.core.seed([seed])
             self._seeded = True

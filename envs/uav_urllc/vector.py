@@ -17,8 +17,9 @@ from gymnasium.vector.utils import batch_space
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from uav_urllc import spaces as task_spaces
+from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
-from uav_urllc.core import METRIC_KEYS, UAVURLLCCore
+from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
 from uav_urllc.env import metrics_info
 from uav_urllc.rendering import render_frame
 
@@ -31,7 +32,8 @@ class UAVURLLCVecEnv(VecEnv):
     """SB3 ``VecEnv`` of ``UAVURLLC-v0``: ``num_envs`` environments stepped together by one core.
 
     Seeding follows SB3: ``seed(s)`` gives environment i the seed ``s + i`` at the next
-    ``reset()``, so that it replays ``gym.make("UAVURLLC-v0").reset(seed=s + i)`` exactly.
+    ``reset()``, so that it replays ``gym.make("UAVURLLC-v0").reset(seed=s + i)`` exactly; so
+    ``0 <= s`` and ``s + num_envs - 1 < 2**64``, else ``seed`` raises a ``ValueError``.
     Infos carry the per-slot URLLC metrics, ``TimeLimit.truncated`` and, at episode ends,
     ``terminal_observation``. Wrap in ``VecMonitor`` (or use :func:`make_uav_vec_env`) for episode statistics.
 
@@ -39,6 +41,9 @@ class UAVURLLCVecEnv(VecEnv):
     :param config: the task parameters; other keyword arguments are config fields
     :param render_mode: ``"rgb_array"`` or ``None``
     """
+
+    #: The task's training metrics, for the algorithms that ask an env for its callbacks (GAXNetQMIX).
+    episode_metrics_callback = URLLCMetricsCallback
 
     def __init__(
         self, num_envs: int = 1, config: UAVURLLCConfig | None = None, render_mode: str | None = None, **config_kwargs
@@ -54,6 +59,13 @@ class UAVURLLCVecEnv(VecEnv):
     @property
     def max_episode_steps(self) -> int:
         return self.config.episode_length
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Store the seeds of the next :meth:`reset`: environment i gets ``seed + i`` (``None``: SB3 draws one).
+
+        :raises ValueError: unless ``seed`` is ``None`` or an integer with ``0 <= seed`` and ``seed + num_envs - 1 < 2**64``
+        """
+        return super().seed(None if seed is None else validate_seed(seed, self.num_envs))
 
     def reset(self) -> dict[str, np.ndarray]:
         seeded = [i for i, seed in enumerate(self._seeds) if seed is not None]
@@ -125,7 +137,8 @@ class UAVURLLCVectorEnv(gym.vector.VectorEnv):
     Autoreset mode is ``SAME_STEP``: a finished environment is reset within the step, with its last
     observation and info in ``infos["final_obs"]`` and ``infos["final_info"]``. Infos are dicts of
     arrays (the URLLC metrics of the step, for every environment). ``reset(seed=s)`` gives
-    environment i the seed ``s + i``; a list gives one seed per environment.
+    environment i the seed ``s + i`` (so ``s + num_envs - 1 < 2**64``); a list gives one seed per
+    environment, each in ``[0, 2**64)``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": AutoresetMode.SAME_STEP}

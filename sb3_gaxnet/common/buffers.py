@@ -71,6 +71,11 @@ class EpisodeReplayBuffer:
         self._terminated = np.zeros((n_envs, steps), np.float32)
         self._t = np.zeros(n_envs, np.int64)
 
+    def fits(self, observation_space: spaces.Dict, action_space: spaces.MultiDiscrete) -> bool:
+        """Whether this buffer stores episodes of an env with these spaces (same shapes, same number of agents)."""
+        shapes = {key: space.shape for key, space in observation_space.spaces.items()}
+        return shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents
+
     @property
     def n_episodes(self) -> int:
         """Number of complete episodes stored."""

@@ -12,8 +12,8 @@ MIXERS = ("qmix", "vdn", None)
 class QMixer(nn.Module):
     """PyMARL's monotonic QMIX mixer (Rashid et al. 2018, https://arxiv.org/abs/1803.11485).
 
-    Hypernetworks read the global state s: W1 = |Linear(s, H) -> ReLU -> Linear(H, N E)|,
-    b1 = Linear(s, E), W2 = |Linear(s, H) -> ReLU -> Linear(H, E)|, V(s) = Linear(s, E) -> ReLU -> Linear(E, 1);
+    Hypernetworks read the global state s: W1 = ``abs(Linear(s, H) -> ReLU -> Linear(H, N E))``,
+    b1 = Linear(s, E), W2 = ``abs(Linear(s, H) -> ReLU -> Linear(H, E))``, V(s) = Linear(s, E) -> ReLU -> Linear(E, 1);
     Q_tot = ELU(Q W1 + b1) W2 + V(s). The absolute values make dQ_tot / dQ_n >= 0 for every n.
 
     :param n_agents: N

@@ -2,7 +2,7 @@
 
 A joint env has a ``Dict`` observation with ``own (N, D_own)``, ``others (N, N-1, D_pair)``,
 ``observable (N, N-1)``, ``state (D_state,)`` and optionally ``action_mask (N, A)``, and a
-``MultiDiscrete([A] * N)`` action space (``spec/gaxnet.md`` section 1).
+``MultiDiscrete([A] * N)`` action space (``docs/algorithm.rst``, section Observation contract).
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ import dataclasses
 
 import numpy as np
 from gymnasium import spaces
+
+from uav_urllc.spaces import other_agents
 
 REQUIRED_KEYS = ("own", "others", "observable", "state")
 OPTIONAL_KEYS = ("action_mask",)
@@ -88,10 +90,7 @@ def pair_transpose_index(n_agents: int) -> np.ndarray:
     ``x.reshape(N * (N-1))[index].reshape(N, N-1)[n, j] == x[m, k]``, where m is n's j-th other
     agent and k is n's position among m's others: entry (n, m) receives what m holds about n.
     """
-    index = np.zeros((n_agents, n_agents - 1), dtype=np.int64)
-    for n in range(n_agents):
-        for j in range(n_agents - 1):
-            m = j if j < n else j + 1
-            k = n if n < m else n - 1
-            index[n, j] = m * (n_agents - 1) + k
-    return index.reshape(-1)
+    others = other_agents(n_agents)  # m = others[n, j]
+    receiver = np.arange(n_agents)[:, None]
+    position = receiver - (receiver > others)  # k: n's position among m's others
+    return (others * (n_agents - 1) + position).reshape(-1)

@@ -9,6 +9,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from uav_urllc.spaces import other_agents
+
 
 class PettingZooJointEnv(gym.Env):
     """A cooperative PettingZoo ``ParallelEnv`` as one Gymnasium env with the joint contract.
@@ -48,7 +50,7 @@ class PettingZooJointEnv(gym.Env):
         if len(dims) != 1:
             raise ValueError(f"every agent needs an observation of the same size, got sizes {sorted(dims)}")
         self._inner = inner
-        self._others = np.array([[m for m in range(n) if m != k] for k in range(n)], dtype=np.int64).reshape(n, n - 1)
+        self._others = other_agents(n)
         flat = [spaces.flatten_space(space) for space in inner]
         low, high = np.stack([s.low for s in flat]), np.stack([s.high for s in flat])  # (N, D)
         self._has_state = getattr(env, "state_space", None) is not None

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import io
+import json
+import os
 import pathlib
-from collections import deque
+import zipfile
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import maybe_make_env
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise
@@ -16,10 +20,11 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutReturn, Schedule, TrainFreq
-from stable_baselines3.common.utils import LinearSchedule, polyak_update, safe_mean, should_collect_more_steps
+from stable_baselines3.common.utils import LinearSchedule, polyak_update, should_collect_more_steps
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_gaxnet.common.buffers import EpisodeBatch, EpisodeReplayBuffer
+from sb3_gaxnet.common.callbacks import declared_callbacks
 from sb3_gaxnet.common.mixers import MIXERS
 from sb3_gaxnet.common.save_util import atomic_save
 from sb3_gaxnet.common.spaces import JointSpaces
@@ -27,8 +32,18 @@ from sb3_gaxnet.gaxnet_qmix.policies import AttentionPolicy, GAXNetPolicy, Multi
 
 SelfGAXNetQMIX = TypeVar("SelfGAXNetQMIX", bound="GAXNetQMIX")
 
-#: Per-slot info keys of the UAV task summarised per episode under ``rollout/`` (when present).
-TASK_METRICS = ("collisions", "n_in_range", "latency_ok", "reliability_ok", "latency_s")
+
+def _check_hyperparameters(gamma, initial_eps, final_eps, fraction, gradient_steps) -> None:
+    """Reject values outside the ranges the learning rule is defined for (each error names the value)."""
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+    for name, value in (("exploration_initial_eps", initial_eps), ("exploration_final_eps", final_eps)):
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
+    if not 0.0 <= fraction <= 1.0:
+        raise ValueError(f"exploration_fraction must be in [0, 1], got {fraction}")
+    if gradient_steps == 0 or gradient_steps < -1:
+        raise ValueError(f"gradient_steps must be >= 1, or -1 for as many as environment steps, got {gradient_steps}")
 
 
 class GAXNetQMIX(OffPolicyAlgorithm):
@@ -39,7 +54,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
     Paper: "Attention-based Reinforcement Learning for Real-Time UAV Semantic Communication",
     Yun et al. (2021), https://arxiv.org/abs/2105.10716; the mixer and the learning rule are
     PyMARL's QMIX (Rashid et al. 2018, https://arxiv.org/abs/1803.11485). The reading implemented
-    here is ``spec/gaxnet.md``.
+    here is documented in ``docs/algorithm.rst``.
 
     Works on any env with the joint observation contract (:mod:`sb3_gaxnet.common.spaces`): the
     UAV task ``UAVURLLC-v0``, or a PettingZoo parallel env wrapped by ``PettingZooJointEnv``.
@@ -127,6 +142,12 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             raise ValueError("pass mixer and mixer_kwargs to the algorithm, not in policy_kwargs")
         if mixer not in MIXERS:
             raise ValueError(f"mixer must be one of {MIXERS}, got {mixer!r}")
+        if env is None and _init_setup_model:
+            raise ValueError(
+                f"{type(self).__name__} needs an env to build its networks: pass one (an id such as 'UAVURLLC-v0', "
+                "a Gymnasium env or a VecEnv), or load a saved model with load()"
+            )
+        _check_hyperparameters(gamma, exploration_initial_eps, exploration_final_eps, exploration_fraction, gradient_steps)
         if not 0.0 <= td_lambda <= 1.0:
             raise ValueError(f"td_lambda must be in [0, 1], got {td_lambda}")
         if not 0.0 < tau <= 1.0:
@@ -246,12 +267,50 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.mixer_net_target = self.policy.mixer_target
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        """SB3's ``set_env``. An env with another number of agents is accepted when the policy's weights
+        do not depend on it (:attr:`MultiAgentQPolicy.any_n`): the agent networks are kept and the
+        mixer, whose size depends on N and the state, starts afresh (it is needed only for training)."""
+        env = self._wrap_env(maybe_make_env(env, self.verbose), self.verbose)
+        self._check_env(env)
+        self._adapt_to_agents(env)
         super().set_env(env, force_reset)
-        self._check_env(self.env)  # type: ignore[arg-type]
         self.max_episode_steps = self._infer_max_episode_steps(self.env)  # type: ignore[arg-type]
-        if self.replay_buffer is None or self.replay_buffer.max_episode_steps != self.max_episode_steps:
+        buffer = self.replay_buffer
+        if buffer is None or buffer.max_episode_steps != self.max_episode_steps or not buffer.fits(*self._spaces()):
             self.replay_buffer = self._make_replay_buffer()
         self._rnn_state = None
+
+    def _spaces(self) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
+        return self.observation_space, self.action_space  # type: ignore[return-value]
+
+    def _adapt_to_agents(self, env: VecEnv) -> None:
+        """Rebuild the policy for ``env``'s number of agents, or say why it cannot run there."""
+        trained = JointSpaces.from_spaces(self.observation_space, self.action_space)
+        given = JointSpaces.from_spaces(env.observation_space, env.action_space)
+        if given == trained:
+            return
+        per_agent = ("n_actions", "own_dim", "pair_dim", "has_action_mask")
+        differences = [
+            f"{key} {getattr(trained, key)} vs {getattr(given, key)}"
+            for key in per_agent
+            if getattr(trained, key) != getattr(given, key)
+        ]
+        if differences:
+            raise ValueError(f"the model's agents do not fit the env's (trained vs env: {', '.join(differences)})")
+        if given.n_agents != trained.n_agents and not self.policy.any_n:
+            raise ValueError(
+                f"the model was trained for {trained.n_agents} agents, the env has {given.n_agents}; only a policy whose "
+                "weights do not depend on N runs with another N (attention policies with share_parameters=True, "
+                "agent_id=False and sr_mode='pairwise' or no exchange)"
+            )
+        agents = self.policy.q_net.state_dict()
+        self.observation_space, self.action_space = env.observation_space, env.action_space
+        self.policy = self.policy_class(self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs)
+        self.policy = self.policy.to(self.device)
+        self.policy.q_net.load_state_dict(agents)
+        self.policy.q_net_target.load_state_dict(agents)
+        self._create_aliases()
+        self.replay_buffer = None
 
     # ------------------------------------------------------------------ acting
     def predict(
@@ -286,9 +345,15 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             self.replay_buffer.discard_in_progress()
             self._rnn_state = None
             self._last_target_update = self._episode_num
-        self._task_stats = {key: deque(maxlen=self._stats_window_size) for key in TASK_METRICS}
-        self._episode_sums = {key: np.zeros(self.n_envs) for key in (*TASK_METRICS, "finite_latency", "slots")}
         return total_timesteps, callback
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """SB3's callback setup, with the callbacks the env declares (its task metrics) run first."""
+        declared = declared_callbacks(self.env)
+        if declared:
+            given = callback if isinstance(callback, list) else [] if callback is None else [callback]
+            callback = [*declared, *given]
+        return super()._init_callback(callback, progress_bar)
 
     def collect_rollouts(
         self,
@@ -317,12 +382,15 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                 return RolloutReturn(n_steps * env.num_envs, n_episodes, continue_training=False)
 
             self._update_info_buffer(infos, dones)
-            self._update_task_stats(infos, dones)
+            # A VecEnv auto-resets finished envs: new_obs[i] is already the first observation of the
+            # next episode, and the last one of the finished episode is in infos[i]. Store that one,
+            # on a copy, so that the targets of the final step bootstrap from the right observation.
             next_obs = {key: np.array(value, copy=True) for key, value in new_obs.items()}
-            truncated = np.array([info.get("TimeLimit.truncated", False) for info in infos])
             for i in np.flatnonzero(dones):
                 for key, value in infos[i]["terminal_observation"].items():
                     next_obs[key][i] = value
+            # An episode cut by the time limit is done but not terminated: its last target bootstraps.
+            truncated = np.array([info.get("TimeLimit.truncated", False) for info in infos])
             buffer.add(self._last_obs, next_obs, actions, rewards, dones & ~truncated, dones)  # type: ignore[arg-type]
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
@@ -337,55 +405,9 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         callback.on_rollout_end()
         return RolloutReturn(n_steps * env.num_envs, n_episodes, continue_training=True)
 
-    def _update_task_stats(self, infos: list[dict[str, Any]], dones: np.ndarray) -> None:
-        """Per-episode task metrics of the UAV task (skipped for envs whose infos lack them).
-
-        Per episode: collisions (sum over slots); the fractions of slots with the user within URLLC
-        range of some UAV, within the latency budget, and at the target error rate; the mean
-        latency over the slots where it is finite.
-        """
-        if not infos or any(key not in infos[0] for key in TASK_METRICS):
-            return
-        latency = np.array([info["latency_s"] for info in infos], dtype=np.float64)
-        finite = np.isfinite(latency)
-        step = {
-            "collisions": [info["collisions"] for info in infos],
-            "n_in_range": [info["n_in_range"] > 0 for info in infos],
-            "latency_ok": [info["latency_ok"] for info in infos],
-            "reliability_ok": [info["reliability_ok"] for info in infos],
-            "latency_s": np.where(finite, latency, 0.0),
-            "finite_latency": finite,
-            "slots": np.ones(len(infos)),
-        }
-        for key, value in step.items():
-            self._episode_sums[key] += np.asarray(value, dtype=np.float64)
-        for i in np.flatnonzero(dones):
-            sums = {key: value[i] for key, value in self._episode_sums.items()}
-            self._task_stats["collisions"].append(sums["collisions"])
-            for key in ("n_in_range", "latency_ok", "reliability_ok"):
-                self._task_stats[key].append(sums[key] / sums["slots"])
-            if sums["finite_latency"] > 0:
-                self._task_stats["latency_s"].append(sums["latency_s"] / sums["finite_latency"])
-            for value in self._episode_sums.values():
-                value[i] = 0.0
-
     def _on_step(self) -> None:
         self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
-
-    def dump_logs(self) -> None:
-        names = {
-            "collisions": "rollout/ep_collisions_mean",
-            "n_in_range": "rollout/ep_in_range_frac",
-            "latency_ok": "rollout/ep_latency_ok_frac",
-            "reliability_ok": "rollout/ep_reliability_ok_frac",
-            "latency_s": "rollout/ep_latency_mean_us",
-        }
-        for key, name in names.items():
-            if self._task_stats[key]:
-                value = safe_mean(list(self._task_stats[key]))
-                self.logger.record(name, value * 1e6 if key == "latency_s" else value)
-        super().dump_logs()
 
     # ------------------------------------------------------------------ training
     def train(self, gradient_steps: int, batch_size: int) -> None:
@@ -418,13 +440,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
 
     def _maybe_update_target(self) -> None:
         """Every ``target_update_interval`` episodes: copy (tau = 1) or average (tau < 1) into the targets."""
+        # Checked once per train() call, i.e. after a rollout, and counted in finished episodes (not
+        # gradient steps as in SB3's DQN): with n_envs envs, one rollout finishes n_envs episodes, so
+        # the interval is met at the first rollout end at or after it.
         if self._episode_num - self._last_target_update >= self.target_update_interval:
             polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
             polyak_update(self.mixer_net.parameters(), self.mixer_net_target.parameters(), self.tau)
             self._last_target_update = self._episode_num
 
     def _loss(self, batch: EpisodeBatch) -> tuple[th.Tensor, dict[str, float]]:
-        """Masked mean squared TD error of the mixed value over a batch of episodes (spec section 4)."""
+        """Masked mean squared TD error of the mixed value over a batch of episodes
+        (``docs/algorithm.rst``, section Learning rule)."""
         obs, actions = batch.observations, batch.actions
         q = self.q_net.unroll(obs, actions)  # (B, T+1, N, A)
         q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
@@ -477,8 +503,6 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "mixer_net",
             "mixer_net_target",
             "_rnn_state",
-            "_task_stats",
-            "_episode_sums",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -494,13 +518,45 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         atomic_save(path, super().save_replay_buffer, "pkl")
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
-        """Load an episode replay buffer saved with :meth:`save_replay_buffer` (episodes in progress are dropped)."""
+        """Load an episode replay buffer saved with :meth:`save_replay_buffer` (episodes in progress are dropped).
+
+        The file is unpickled: load only files you trust.
+        """
         buffer = load_from_pkl(path, self.verbose)
         if not isinstance(buffer, EpisodeReplayBuffer):
             raise TypeError(f"expected an EpisodeReplayBuffer in {path}, got {type(buffer).__name__}")
+        observation_space, action_space = self._spaces()
+        if not buffer.fits(observation_space, action_space):
+            shapes = {key: space.shape for key, space in observation_space.spaces.items()}
+            raise ValueError(
+                f"the replay buffer in {path} holds episodes of {buffer.n_agents} agents with observation shapes "
+                f"{buffer.obs_shapes}; this model has {len(action_space.nvec)} agents and {shapes}"
+            )
         buffer.device = self.device
         buffer.discard_in_progress()
         self.replay_buffer = buffer
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfGAXNetQMIX],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs,
+    ) -> SelfGAXNetQMIX:
+        """SB3's ``load``, with :meth:`set_env` for ``env`` (so another number of agents works where the
+        policy allows it). The file is unpickled, as in SB3: load only files you trust."""
+        _check_saved_algorithm(path, cls.__name__)
+        if env is not None:
+            env = cls._wrap_env(maybe_make_env(env, 0), 0)
+            kwargs = {"n_envs": env.num_envs, **kwargs}
+        model = super().load(path, None, device, custom_objects, print_system_info, force_reset, **kwargs)
+        if env is not None:
+            model.set_env(env, force_reset)
+        return model
 
     def learn(
         self: SelfGAXNetQMIX,
@@ -512,6 +568,23 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> SelfGAXNetQMIX:
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+
+def _check_saved_algorithm(path: Any, algorithm: str) -> None:
+    """Raise a clear error when the zip at ``path`` holds a model of another algorithm (file-likes are not checked)."""
+    if not isinstance(path, (str, os.PathLike)):
+        return
+    file = pathlib.Path(path)
+    if not file.exists() and file.with_suffix(".zip").exists():
+        file = file.with_suffix(".zip")
+    try:
+        with zipfile.ZipFile(file) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, zipfile.BadZipFile, json.JSONDecodeError):
+        return  # SB3's loader reports missing or unreadable files
+    if "mixer" not in data:
+        source = data.get("policy_class", {}).get("__module__", "an unknown module")
+        raise ValueError(f"{path} holds a model of another algorithm (its policy is from {source}), not a {algorithm} model")
 
 
 class QMIX(GAXNetQMIX):

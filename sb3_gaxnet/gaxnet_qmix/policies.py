@@ -1,13 +1,13 @@
-"""Policies of GAXNetQMIX: recurrent per-agent Q-networks with a value mixer (``spec/gaxnet.md``).
+"""Policies of GAXNetQMIX: recurrent per-agent Q-networks with a value mixer (``docs/algorithm.rst``, section Networks).
 
 * :class:`GAXNetPolicy`: attention over neighbours plus the semantic-representation (SR) exchange
-  of the GAXNet paper (section 2.1 of the spec);
+  of the GAXNet paper (its section II);
 * :class:`AttentionPolicy`: the same attention without exchange (the paper's "GAXNet without
   exchange", close to CSGA);
 * :class:`RNNPolicy`: PyMARL's QMIX agent on the flat observation (the paper's QMIX baseline).
 
 One forward is one time step for all agents at once; every agent has its own weights unless
-``share_parameters=True`` (then a one-hot agent id is appended to its input).
+``share_parameters=True`` (then a one-hot agent id is appended to its input, unless ``agent_id=False``).
 """
 
 from __future__ import annotations
@@ -27,8 +27,10 @@ from torch.nn import functional as F
 from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, keep_agents_
 from sb3_gaxnet.common.mixers import make_mixer
 from sb3_gaxnet.common.spaces import JointSpaces, pair_transpose_index
+from sb3_gaxnet.gaxnet_qmix.type_aliases import AgentState, AttentionState, RNNState
 
-State = tuple[th.Tensor, ...]
+#: What a network's step returns besides Q and the state: named tensors such as the attention weights.
+Extras = dict[str, th.Tensor]
 
 
 def masked_softmax(logits: th.Tensor, mask: th.Tensor) -> th.Tensor:
@@ -47,10 +49,15 @@ class MultiAgentQNetwork(nn.Module):
     """
 
     message_dim = 0
+    state_class: type[AgentState]
 
-    def __init__(self, joint: JointSpaces, share_parameters: bool) -> None:
+    def __init__(self, joint: JointSpaces, share_parameters: bool, agent_id: bool | None = None) -> None:
         super().__init__()
+        if agent_id and not share_parameters:
+            raise ValueError("agent_id=True needs share_parameters=True: separate weights already tell the agents apart")
         self.joint, self.share_parameters = joint, share_parameters
+        self.agent_id = share_parameters if agent_id is None else agent_id
+        self.id_dim = joint.n_agents if self.agent_id else 0
         self.register_buffer("agent_ids", th.arange(joint.n_agents), persistent=False)
 
     @property
@@ -58,24 +65,32 @@ class MultiAgentQNetwork(nn.Module):
         """Agents this network runs (N, or fewer after :meth:`for_agents`)."""
         return len(self.agent_ids)
 
+    @property
+    def any_n(self) -> bool:
+        """Whether no weight depends on the number of agents, so that the network runs with any N."""
+        return False
+
     def _with_agent_id(self, x: th.Tensor) -> th.Tensor:
-        if not self.share_parameters:
+        if not self.agent_id:
             return x
         one_hot = F.one_hot(self.agent_ids, self.joint.n_agents).to(x.dtype)
         return th.cat([x, one_hot.expand(*x.shape[:-1], -1)], dim=-1)
 
-    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> AgentState:
+        """The state at an episode start: zeros, ``batch_size`` environments."""
         raise NotImplementedError
 
-    def receive(self, state: State) -> th.Tensor | None:
+    def receive(self, state: AgentState) -> th.Tensor | None:
         """The messages each agent receives this step (``None`` without exchange)."""
         return None
 
-    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
+    def local_forward(
+        self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: AgentState
+    ) -> tuple[th.Tensor, AgentState, Extras]:
         """One step from each agent's own observation and received messages: ``(q (B, n, A), state, extras)``."""
         raise NotImplementedError
 
-    def forward(self, obs: dict[str, th.Tensor], state: State):
+    def forward(self, obs: dict[str, th.Tensor], state: AgentState) -> tuple[th.Tensor, AgentState, Extras]:
         return self.local_forward(obs, self.receive(state), state)
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
@@ -83,7 +98,12 @@ class MultiAgentQNetwork(nn.Module):
         taken ``(B, T, N)`` to ``(B, T+1, N, A)``; equal to stepping :meth:`forward` through time."""
         raise NotImplementedError
 
-    def observe_actions(self, state: State, actions: th.Tensor) -> State:
+    def sent_messages(self, state: AgentState) -> th.Tensor:
+        """What each agent sends its j-th other agent after the step that produced ``state``:
+        ``(B, n, N-1)`` floats with exchange, ``(B, n, 0)`` without."""
+        return state.hidden[..., :0]
+
+    def observe_actions(self, state: AgentState, actions: th.Tensor) -> AgentState:
         """Fold the actions taken into the recurrent state (for networks that read their last action)."""
         return state
 
@@ -96,7 +116,8 @@ class MultiAgentQNetwork(nn.Module):
 
 
 class AttentionQNetwork(MultiAgentQNetwork):
-    """Attention over neighbours, optionally with GAXNet's SR exchange (``spec/gaxnet.md`` 2.1).
+    """Attention over neighbours, optionally with GAXNet's SR exchange (``docs/algorithm.rst``,
+    section Semantic-representation exchange).
 
     1. h_own = ReLU(f_own(own_n)); h_{n,m} = ReLU(f_oth(concat(own_n, others_{n,m}, e_{n,m})));
     2. q_n = l_q(h_own), k_{n,m} = l_k(h_{n,m}), v_{n,m} = l_v(h_{n,m});
@@ -110,7 +131,12 @@ class AttentionQNetwork(MultiAgentQNetwork):
     :param exchange: exchange semantic representations (GAXNet) or not (local attention)
     :param sr_mode: ``"vector"`` (the paper's GRUCell over the N-1 weights of an agent) or
         ``"pairwise"`` (one scalar GRUCell shared by all pairs; works for any N)
+    :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``);
+        with ``share_parameters=True, agent_id=False`` and ``sr_mode="pairwise"`` (or no exchange)
+        no weight depends on N, and a policy trained with N agents runs with any other N
     """
+
+    state_class = AttentionState
 
     def __init__(
         self,
@@ -120,14 +146,15 @@ class AttentionQNetwork(MultiAgentQNetwork):
         attention_dim: int = 32,
         exchange: bool = True,
         sr_mode: str = "vector",
+        agent_id: bool | None = None,
     ) -> None:
-        super().__init__(joint, share_parameters)
+        super().__init__(joint, share_parameters, agent_id)
         if joint.n_agents < 2:
             raise ValueError(f"attention policies need at least 2 agents, got {joint.n_agents}; use RNNPolicy")
         if sr_mode not in ("vector", "pairwise"):
             raise ValueError(f"sr_mode must be 'vector' or 'pairwise', got {sr_mode!r}")
         n, share = joint.n_agents, share_parameters
-        own_in = joint.own_dim + (n if share else 0)
+        own_in = joint.own_dim + self.id_dim
         self.exchange, self.sr_mode, self.attention_dim = exchange, sr_mode, attention_dim
         self.message_dim = 1 if exchange else 0
         self.f_own = AgentLinear(n, own_in, hidden_dim, share)
@@ -145,17 +172,23 @@ class AttentionQNetwork(MultiAgentQNetwork):
         self.hidden_dim = hidden_dim
         self.register_buffer("transpose_index", th.as_tensor(pair_transpose_index(n)), persistent=False)
 
-    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> AttentionState:
         z = th.zeros(batch_size, self.n_local, self.hidden_dim, device=device)
-        if not self.exchange:
-            return (z,)
-        return z, th.zeros(batch_size, self.n_local, self.joint.n_agents - 1, device=device)
+        sent_width = self.joint.n_agents - 1 if self.exchange else 0
+        return AttentionState(z, th.zeros(batch_size, self.n_local, sent_width, device=device))
 
-    def receive(self, state: State) -> th.Tensor | None:
+    def receive(self, state: AttentionState) -> th.Tensor | None:
         if not self.exchange:
             return None
-        sent = state[1]  # wbar^{t-1}: (B, N, N-1), entry (m, k) is what m sent its k-th other agent
+        sent = state.sent  # wbar^{t-1}: (B, N, N-1), entry (m, k) is what m sent its k-th other agent
         return sent.reshape(sent.shape[0], -1)[:, self.transpose_index].reshape(sent.shape)
+
+    @property
+    def any_n(self) -> bool:
+        return self.share_parameters and not self.agent_id and (not self.exchange or self.sr_mode == "pairwise")
+
+    def sent_messages(self, state: AttentionState) -> th.Tensor:
+        return state.sent
 
     def _encode(self, obs: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Steps 1-3, which need no recurrent state: h_own (.., n, J1), values (.., n, N-1, J2), w (.., n, N-1)."""
@@ -168,7 +201,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         logits = (keys @ query.unsqueeze(-1)).squeeze(-1) / math.sqrt(self.attention_dim)
         return h_own, self.l_v(h_pairs), masked_softmax(logits, observable)
 
-    def _recur(self, h_own, values, weights, observable, received, state: State) -> State:
+    def _recur(self, h_own, values, weights, observable, received, state: AttentionState) -> AttentionState:
         """Steps 4-5: the SR exchange and the recurrent head; returns the next state (z[, wbar])."""
         if self.exchange:
             incoming = observable * received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
@@ -180,13 +213,15 @@ class AttentionQNetwork(MultiAgentQNetwork):
         else:
             sr = weights
         message = (sr.unsqueeze(-1) * values).sum(dim=-2)  # c_n = sum_m wbar_{n,m} v_{n,m}
-        z = self.rnn(th.cat([h_own, message], dim=-1), state[0])
-        return (z, sr) if self.exchange else (z,)
+        z = self.rnn(th.cat([h_own, message], dim=-1), state.hidden)
+        return AttentionState(z, sr if self.exchange else state.sent)
 
-    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
+    def local_forward(
+        self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: AttentionState
+    ) -> tuple[th.Tensor, AttentionState, Extras]:
         h_own, values, weights = self._encode(obs)
         state = self._recur(h_own, values, weights, obs["observable"], received, state)
-        return self.f_out(state[0]), state, {"attention": weights, "sr": state[-1] if self.exchange else weights}
+        return self.f_out(state.hidden), state, {"attention": weights, "sr": state.sent if self.exchange else weights}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
         batch, rows = observations["own"].shape[:2]
@@ -197,7 +232,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         zs = []
         for t in range(rows):
             state = self._recur(h_own[:, t], values[:, t], weights[:, t], observable[:, t], self.receive(state), state)
-            zs.append(state[0])
+            zs.append(state.hidden)
         return self.f_out(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
 
 
@@ -206,31 +241,42 @@ class RNNQNetwork(MultiAgentQNetwork):
 
     :param hidden_dim: width of the layer and the GRU (64)
     :param last_action: append the one-hot of the agent's previous action to its input (PyMARL's default)
+    :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``)
     """
 
-    def __init__(self, joint: JointSpaces, share_parameters: bool = False, hidden_dim: int = 64, last_action: bool = True):
-        super().__init__(joint, share_parameters)
+    state_class = RNNState
+
+    def __init__(
+        self,
+        joint: JointSpaces,
+        share_parameters: bool = False,
+        hidden_dim: int = 64,
+        last_action: bool = True,
+        agent_id: bool | None = None,
+    ) -> None:
+        super().__init__(joint, share_parameters, agent_id)
         n, share = joint.n_agents, share_parameters
         self.hidden_dim, self.last_action = hidden_dim, last_action
-        in_dim = joint.flat_dim + (joint.n_actions if last_action else 0) + (n if share else 0)
+        in_dim = joint.flat_dim + (joint.n_actions if last_action else 0) + self.id_dim
         self.fc1 = AgentLinear(n, in_dim, hidden_dim, share)
         self.rnn = AgentGRUCell(n, hidden_dim, hidden_dim, share)
         self.fc2 = AgentLinear(n, hidden_dim, joint.n_actions, share)
 
-    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> State:
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> RNNState:
         z = th.zeros(batch_size, self.n_local, self.hidden_dim, device=device)
-        if not self.last_action:
-            return (z,)
-        return z, th.zeros(batch_size, self.n_local, self.joint.n_actions, device=device)
+        action_width = self.joint.n_actions if self.last_action else 0
+        return RNNState(z, th.zeros(batch_size, self.n_local, action_width, device=device))
 
     def _encode(self, obs: dict[str, th.Tensor], last_action: th.Tensor | None) -> th.Tensor:
         pairs = th.cat([obs["others"], obs["observable"].unsqueeze(-1)], dim=-1).flatten(-2)
         parts = [obs["own"], pairs] + ([last_action] if self.last_action else [])
         return F.relu(self.fc1(self._with_agent_id(th.cat(parts, dim=-1))))
 
-    def local_forward(self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: State):
-        z = self.rnn(self._encode(obs, state[1] if self.last_action else None), state[0])
-        return self.fc2(z), (z, *state[1:]), {}
+    def local_forward(
+        self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: RNNState
+    ) -> tuple[th.Tensor, RNNState, Extras]:
+        z = self.rnn(self._encode(obs, state.last_action if self.last_action else None), state.hidden)
+        return self.fc2(z), state._replace(hidden=z), {}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
         batch, rows = observations["own"].shape[:2]
@@ -240,17 +286,17 @@ class RNNQNetwork(MultiAgentQNetwork):
             last_action = th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows]
         flat = {key: value.flatten(0, 1) for key, value in observations.items()}
         features = self._encode(flat, None if last_action is None else last_action.flatten(0, 1)).unflatten(0, (batch, rows))
-        z = self.initial_state(batch, features.device)[0]
+        z = self.initial_state(batch, features.device).hidden
         zs = []
         for t in range(rows):
             z = self.rnn(features[:, t], z)
             zs.append(z)
         return self.fc2(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
 
-    def observe_actions(self, state: State, actions: th.Tensor) -> State:
+    def observe_actions(self, state: RNNState, actions: th.Tensor) -> RNNState:
         if not self.last_action:
             return state
-        return state[0], F.one_hot(actions.long(), self.joint.n_actions).to(state[0].dtype)
+        return state._replace(last_action=F.one_hot(actions.long(), self.joint.n_actions).to(state.hidden.dtype))
 
 
 class MultiAgentQPolicy(BasePolicy):
@@ -326,15 +372,40 @@ class MultiAgentQPolicy(BasePolicy):
         )
         return data
 
+    @property
+    def any_n(self) -> bool:
+        """Whether the agent network runs with any number of agents (no weight depends on N)."""
+        return self.q_net.any_n
+
     def set_training_mode(self, mode: bool) -> None:
         self.q_net.train(mode)
         self.mixer.train(mode)
         self.training = mode
 
     # ------------------------------------------------------------------ acting
-    def initial_state(self, n_envs: int) -> tuple[np.ndarray, ...]:
+    def initial_state(self, n_envs: int) -> AgentState:
         """The recurrent state at an episode start, as numpy arrays (what ``predict`` passes around)."""
-        return tuple(s.cpu().numpy() for s in self.q_net.initial_state(n_envs))
+        return self.q_net.state_class._make(s.cpu().numpy() for s in self.q_net.initial_state(n_envs))
+
+    def obs_to_tensor(self, observation: dict[str, np.ndarray]) -> tuple[dict[str, th.Tensor], bool]:
+        """SB3's ``obs_to_tensor`` for the joint observation, batched or not.
+
+        Whether the observation is batched is read from ``own`` alone, so that entries with a
+        zero-sized axis (``others`` and ``observable`` of a single agent) are reshaped correctly.
+        """
+        if not isinstance(observation, dict) or "own" not in observation:
+            raise ValueError(f"expected the joint observation, a dict with {sorted(self.observation_space.spaces)}")
+        own_shape = self.observation_space["own"].shape
+        own = np.asarray(observation["own"])
+        vectorized = own.shape[1:] == own_shape
+        if not vectorized and own.shape != own_shape:
+            raise ValueError(f"observation 'own' has shape {own.shape}; expected {own_shape} or (n_envs, *{own_shape})")
+        batch = own.shape[0] if vectorized else 1
+        tensors = {}
+        for key, value in observation.items():
+            array = np.asarray(value, dtype=np.float32).reshape((batch, *self.observation_space[key].shape))
+            tensors[key] = th.as_tensor(array, device=self.device)
+        return tensors, vectorized
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
         """Greedy actions from a fresh recurrent state (a first step); use :meth:`predict` for episodes."""
@@ -351,25 +422,40 @@ class MultiAgentQPolicy(BasePolicy):
     def act(
         self,
         observation: dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None = None,
+        state: AgentState | None = None,
         episode_start: np.ndarray | None = None,
         exploration_rate: float = 0.0,
-        return_extras: bool = False,
-    ):
+    ) -> tuple[np.ndarray, AgentState]:
         """One step of every agent: greedy actions, replaced per agent by a uniformly random
         available action with probability ``exploration_rate``.
 
-        :return: ``(actions, state)`` (numpy), plus the network's extras (attention weights) if asked
+        :param observation: the joint observation (batched over environments or not)
+        :param state: the state returned by the previous call (None: an episode start)
+        :param episode_start: ``(n_envs,)`` booleans; where true the state is reset first
+        :param exploration_rate: epsilon of the per-agent epsilon-greedy choice
+        :return: ``(actions, state)``, numpy
         """
+        actions, state, _ = self.act_with_extras(observation, state, episode_start, exploration_rate)
+        return actions, state
+
+    def act_with_extras(
+        self,
+        observation: dict[str, np.ndarray],
+        state: AgentState | None = None,
+        episode_start: np.ndarray | None = None,
+        exploration_rate: float = 0.0,
+    ) -> tuple[np.ndarray, AgentState, dict[str, np.ndarray]]:
+        """:meth:`act`, plus what the network computed on the way (the attention weights ``attention``
+        and the exchanged ``sr`` of the attention policies; empty for ``RNNPolicy``), numpy."""
         self.set_training_mode(False)
         obs_tensor, vectorized = self.obs_to_tensor(observation)
         batch = obs_tensor["own"].shape[0]
         if state is None:
             state = self.initial_state(batch)
-        state_tensor = tuple(th.as_tensor(s, device=self.device) for s in state)
+        state_tensor = self.q_net.state_class._make(th.as_tensor(s, device=self.device) for s in state)
         if episode_start is not None:
             keep = 1.0 - th.as_tensor(np.asarray(episode_start, dtype=np.float32), device=self.device).reshape(-1, 1, 1)
-            state_tensor = tuple(s * keep for s in state_tensor)
+            state_tensor = self.q_net.state_class._make(s * keep for s in state_tensor)
         with th.no_grad():
             q, state_tensor, extras = self.q_net(obs_tensor, state_tensor)
             actions = self.greedy(q, obs_tensor)
@@ -382,22 +468,18 @@ class MultiAgentQPolicy(BasePolicy):
         actions_np = actions.cpu().numpy()
         if not vectorized:
             actions_np = actions_np[0]
-        new_state = tuple(s.cpu().numpy() for s in state_tensor)
-        if return_extras:
-            return actions_np, new_state, {key: value.cpu().numpy() for key, value in extras.items()}
-        return actions_np, new_state
+        new_state = self.q_net.state_class._make(s.cpu().numpy() for s in state_tensor)
+        return actions_np, new_state, {key: value.cpu().numpy() for key, value in extras.items()}
 
     def predict(
         self,
         observation: dict[str, np.ndarray],
-        state: tuple[np.ndarray, ...] | None = None,
+        state: AgentState | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    ) -> tuple[np.ndarray, AgentState]:
         """Greedy actions and the next recurrent state, as sb3-contrib's recurrent policies do."""
         return self.act(observation, state, episode_start)
-
-    # ------------------------------------------------------------------ training
 
 
 class GAXNetPolicy(MultiAgentQPolicy):

@@ -1,4 +1,4 @@
-"""``python -m sb3_gaxnet.bench`` (``make bench``): throughput of the simulator and of training.
+"""``python -m sb3_gaxnet.throughput`` (``make bench``): throughput of the simulator and of training.
 
 Measured by wall clock on whatever machine runs it, one torch thread; the README reports the
 numbers with the machine. Nothing here is a test: run it by hand.
@@ -107,7 +107,7 @@ def bench_envs(seconds: float) -> dict[str, float]:
 
 def bench_training(seconds: float) -> dict[str, float]:
     from sb3_gaxnet import GAXNetQMIX
-    from sb3_gaxnet.common.decentralized import decentralized_agents, local_observation
+    from sb3_gaxnet.gaxnet_qmix.decentralized import decentralized_agents, local_observation
     from uav_urllc import make_uav_vec_env
 
     results = {}
@@ -140,7 +140,7 @@ def bench_training(seconds: float) -> dict[str, float]:
 def full_run(policy: str, zoo_file: str) -> dict[str, float]:
     """The paper's whole run: 5 000 iterations of one episode with the Zoo file's settings, timed."""
     from sb3_gaxnet import GAXNetQMIX
-    from sb3_gaxnet.benchmark import load_hyperparams
+    from sb3_gaxnet.zoo import load_hyperparams
     from uav_urllc import make_uav_vec_env
 
     params = load_hyperparams(zoo_file, "UAVURLLC-v0")
@@ -155,7 +155,7 @@ def full_run(policy: str, zoo_file: str) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     import torch
 
-    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.bench", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.throughput", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
     parser.add_argument("--skip-training", action="store_true")
     parser.add_argument("--full-run", action="store_true", help="also time the paper's full run (GAXNet, about 10 min)")

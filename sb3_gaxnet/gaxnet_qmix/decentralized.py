@@ -1,4 +1,4 @@
-"""Decentralised execution (``spec/gaxnet.md`` section 5): every agent runs alone.
+"""Decentralised execution (``docs/algorithm.rst``, section Decentralised execution): every agent runs alone.
 
 Each :class:`DecentralizedAgent` holds only its own network weights and reads only its own
 observation plus the messages its neighbours sent in the previous slot; :func:`exchange_messages`
@@ -97,8 +97,7 @@ class DecentralizedAgent:
             q, self.state, _ = self.network.local_forward(obs, inbox, self.state)
             action = MultiAgentQPolicy.greedy(q, obs)
             self.state = self.network.observe_actions(self.state, action)
-        message = self.state[1][0, 0].cpu().numpy() if self.network.message_dim else np.zeros(0, dtype=np.float32)
-        return int(action.item()), message
+        return int(action.item()), self.network.sent_messages(self.state)[0, 0].cpu().numpy()
 
 
 def decentralized_agents(policy: MultiAgentQPolicy) -> list[DecentralizedAgent]:

@@ -1,8 +1,4 @@
-"""Figures and tables of the paper's evaluation (``spec/gaxnet.md`` section 6), from :class:`EvaluationResult`\\ s.
-
-Statistics over seeds follow rliable (Agarwal et al., 2021, https://arxiv.org/abs/2108.13264): the
-interquartile mean :func:`iqm` and percentile-bootstrap confidence intervals :func:`bootstrap_ci`
-that resample the seeds.
+"""Figures of the paper's evaluation (its section IV), from :class:`~sb3_gaxnet.evaluation.EvaluationResult`\\ s.
 
 Figures are PNGs drawn with :class:`matplotlib.figure.Figure` on the Agg canvas (pyplot's global
 state is never touched), at 100 dpi:
@@ -12,28 +8,23 @@ state is never touched), at 100 dpi:
 * :func:`plot_trajectories`: one evaluation episode per learner (:func:`uav_urllc.rendering.plot_trajectories`);
 * :func:`plot_urllc_per_slot`: latency and error rate of the served user per slot;
 * :func:`plot_attention`: the weighted attention graphs A (w) and Abar (wbar) with their asymmetry.
-
-Tables: :func:`results_table` (Markdown) and :func:`write_csv`, where a value may be a float or a
-``(point, low, high)`` tuple.
 """
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from scipy import stats
 
 from sb3_gaxnet.evaluation import EvaluationResult, attention_symmetry, pairwise_matrix
+from sb3_gaxnet.reproduce.statistics import bootstrap_ci
 from uav_urllc.rendering import plot_trajectories as _plot_episode
 
 DPI = 100
@@ -41,73 +32,6 @@ _COLOURS = matplotlib.colormaps["tab10"].colors
 _REFERENCE_COLOURS = ("0.25", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 PathLike = str | os.PathLike
-
-
-# ----------------------------------------------------------------------------------------------------------- statistics
-
-
-def iqm(values: Sequence[float] | np.ndarray) -> float:
-    """Interquartile mean: the mean of the values left after dropping the lowest and highest quarter
-    (``scipy.stats.trim_mean(values, 0.25)``, as in rliable).
-
-    :param values: one number per seed (any shape; flattened)
-    :return: the IQM; NaN if ``values`` is empty or holds a NaN
-    """
-    values = np.asarray(values, dtype=np.float64).ravel()
-    if values.size == 0 or np.isnan(values).any():
-        return float("nan")
-    return float(stats.trim_mean(values, 0.25))
-
-
-def _vectorised(statistic: Callable[[np.ndarray], float]) -> Callable[[np.ndarray], np.ndarray] | None:
-    """The statistic applied to each row of a 2-D array at once, for the statistics known here."""
-    if statistic is iqm:
-        return lambda samples: stats.trim_mean(samples, 0.25, axis=1)
-    if statistic in (np.mean, np.nanmean):
-        return lambda samples: samples.mean(axis=1)
-    if statistic in (np.median, np.nanmedian):
-        return lambda samples: np.median(samples, axis=1)
-    return None
-
-
-def bootstrap_ci(
-    values: Sequence[float] | np.ndarray,
-    statistic: Callable[[np.ndarray], float] = iqm,
-    confidence: float = 0.95,
-    n_resamples: int = 2000,
-    seed: int = 0,
-) -> tuple[float, float, float]:
-    """Point estimate and percentile-bootstrap confidence interval of ``statistic`` over seeds.
-
-    The seeds are resampled with replacement ``n_resamples`` times; the interval is the
-    ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of the resampled statistic.
-    NaN values are dropped first.
-
-    :param values: one number per seed (any shape; flattened)
-    :param statistic: maps a 1-D array to a number (default: :func:`iqm`; ``np.mean`` for the mean)
-    :param confidence: coverage of the interval, in (0, 1)
-    :param n_resamples: bootstrap resamples, >= 1
-    :param seed: seed of the resampling (the result is deterministic given it)
-    :return: ``(point, low, high)``; ``(v, v, v)`` for a single value, three NaNs if no value is left
-    """
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if int(n_resamples) != n_resamples or n_resamples < 1:
-        raise ValueError(f"n_resamples must be an integer >= 1, got {n_resamples}")
-    values = np.asarray(values, dtype=np.float64).ravel()
-    values = values[~np.isnan(values)]
-    if values.size == 0:
-        return (float("nan"),) * 3
-    point = float(statistic(values))
-    if values.size == 1:
-        return point, point, point
-    rng = np.random.default_rng(seed)
-    samples = values[rng.integers(0, values.size, size=(int(n_resamples), values.size))]
-    fast = _vectorised(statistic)
-    resampled = fast(samples) if fast is not None else np.array([statistic(row) for row in samples], dtype=np.float64)
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
-    return point, float(low), float(high)
 
 
 # -------------------------------------------------------------------------------------------------------------- figures
@@ -375,84 +299,3 @@ def plot_attention(
     )
     _save(fig, path)
     return fig
-
-
-# --------------------------------------------------------------------------------------------------------------- tables
-
-
-def _is_interval(value: Any) -> bool:
-    return isinstance(value, tuple | list) and len(value) == 3
-
-
-def _format_number(value: Any, fmt: str) -> str:
-    if isinstance(value, int | float | np.number) and not isinstance(value, bool | np.bool_):
-        return "n/a" if math.isnan(float(value)) else fmt.format(value)
-    return str(value)
-
-
-def _cell(value: Any, fmt: str) -> str:
-    if value is None:
-        return "n/a"
-    if _is_interval(value):
-        point, low, high = value
-        if math.isnan(float(point)):
-            return "n/a"
-        return f"{_format_number(point, fmt)} [{_format_number(low, fmt)}, {_format_number(high, fmt)}]"
-    return _format_number(value, fmt)
-
-
-def results_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[str, str, str]]) -> str:
-    """A Markdown table with one row per learner.
-
-    A value may be a string, a number (formatted with the column's format) or a ``(point, low, high)``
-    tuple, rendered as ``point [low, high]``; NaN, ``None`` and a key missing from a row render as ``n/a``.
-
-    :param rows: one mapping per learner
-    :param columns: ``(key, header, format)``, e.g. ``("return", "final return", "{:.1f}")``
-    :return: the table, one line per row, with a header and a separator line
-    """
-    if not columns:
-        raise ValueError("columns is empty; expected (key, header, format) triples")
-    for column in columns:
-        if not isinstance(column, tuple | list) or len(column) != 3:
-            raise ValueError(f"each column must be a (key, header, format) triple, got {column!r}")
-        if rows and not any(column[0] in row for row in rows):
-            raise ValueError(f"column key {column[0]!r} is in none of the rows (keys: {sorted({k for r in rows for k in r})})")
-
-    def line(cells: Sequence[str]) -> str:
-        return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
-
-    lines = [line([header for _, header, _ in columns]), "|" + "|".join(" --- " for _ in columns) + "|"]
-    lines += [line([_cell(row.get(key), fmt) for key, _, fmt in columns]) for row in rows]
-    return "\n".join(lines) + "\n"
-
-
-def write_csv(rows: Sequence[Mapping[str, Any]], path: PathLike) -> Path:
-    """Write the rows of :func:`results_table` as CSV, one column per key in order of first
-    appearance; a ``(point, low, high)`` value fills the columns ``key``, ``key_low`` and ``key_high``.
-    Missing values are empty; floats are written in full precision (``repr``).
-
-    :param rows: one mapping per learner
-    :param path: CSV file to write
-    :return: the path written
-    """
-    fieldnames: list[str] = []
-    flat_rows = []
-    for row in rows:
-        flat: dict[str, Any] = {}
-        for key, value in row.items():
-            if _is_interval(value):
-                flat.update({key: value[0], f"{key}_low": value[1], f"{key}_high": value[2]})
-            else:
-                flat[key] = value
-        for name in flat:
-            if name not in fieldnames:
-                fieldnames.append(name)
-        flat_rows.append({k: repr(float(v)) if isinstance(v, float | np.floating) else v for k, v in flat.items()})
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=fieldnames)
-        writer.writeheader()
-        writer.writerows(flat_rows)
-    return path

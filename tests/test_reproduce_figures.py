@@ -1,4 +1,4 @@
-"""Statistics, figures and tables of :mod:`sb3_gaxnet.plotting` (fast: evaluations of 4 episodes)."""
+"""Statistics, figures and tables of :mod:`sb3_gaxnet.reproduce` (fast: evaluations of 4 episodes)."""
 
 import csv
 import math
@@ -12,16 +12,9 @@ from matplotlib.figure import Figure
 import uav_urllc
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.evaluation import RandomPolicy, attention_symmetry, evaluate
-from sb3_gaxnet.plotting import (
-    bootstrap_ci,
-    iqm,
-    plot_attention,
-    plot_learning_curves,
-    plot_trajectories,
-    plot_urllc_per_slot,
-    results_table,
-    write_csv,
-)
+from sb3_gaxnet.reproduce.figures import plot_attention, plot_learning_curves, plot_trajectories, plot_urllc_per_slot
+from sb3_gaxnet.reproduce.reports import results_table, write_csv
+from sb3_gaxnet.reproduce.statistics import bootstrap_ci, iqm
 
 N_EPISODES = 4
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

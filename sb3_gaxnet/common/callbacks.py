@@ -1,0 +1,26 @@
+"""Callbacks that an environment declares for the algorithms trained on it.
+
+An env (or the envs of a ``VecEnv``) may have an ``episode_metrics_callback`` attribute: a
+zero-argument factory of an SB3 ``BaseCallback`` that logs the task's own metrics from the
+rollout's ``infos``. The UAV task declares :class:`uav_urllc.callbacks.URLLCMetricsCallback`.
+This keeps the algorithm free of task knowledge, as SB3's ``DQN`` is: it only asks the env.
+"""
+
+from __future__ import annotations
+
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+#: The env attribute read by :func:`declared_callbacks`.
+HOOK = "episode_metrics_callback"
+
+
+def declared_callbacks(env: VecEnv | None) -> list[BaseCallback]:
+    """The callbacks ``env`` declares through its :data:`HOOK` attribute (none if it declares none)."""
+    if env is None:
+        return []
+    try:
+        factory = env.get_attr(HOOK, indices=0)[0]
+    except AttributeError:
+        return []
+    return [] if factory is None else [factory()]

@@ -1,0 +1,10 @@
+"""Reproducing the paper's evaluation: ``python -m sb3_gaxnet.reproduce`` (``make reproduce``).
+
+One job per module:
+
+* :mod:`~sb3_gaxnet.reproduce.cli`: the command line and the worker processes;
+* :mod:`~sb3_gaxnet.reproduce.runs`: one run (train, evaluate, checkpoint) and its provenance;
+* :mod:`~sb3_gaxnet.reproduce.statistics`: interquartile means and bootstrap intervals over seeds;
+* :mod:`~sb3_gaxnet.reproduce.reports`: the results tables and the comparison with the paper;
+* :mod:`~sb3_gaxnet.reproduce.figures`: learning curves, trajectories, per-slot URLLC, attention graphs.
+"""

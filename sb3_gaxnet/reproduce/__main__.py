@@ -1,0 +1,5 @@
+import sys
+
+from sb3_gaxnet.reproduce.cli import main
+
+main(sys.argv[1:])

@@ -1,0 +1,161 @@
+"""``python -m sb3_gaxnet.reproduce`` (``make reproduce``): every learner x seeds, then tables and figures.
+
+The budget counts training iterations of one episode each (the paper: 5 000). Each run
+(:mod:`sb3_gaxnet.reproduce.runs`) goes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``. A
+finished run with the same identity is not redone; a finished run with another identity is refused
+with the differences named (``--force`` reruns it); an unfinished one restarts from scratch. Runs
+execute in parallel worker processes, one torch thread each; the workers exit when the main
+process dies. Then ``results.md``, ``results.csv``, ``paper_comparison.md`` and ``figures/``
+(:mod:`sb3_gaxnet.reproduce.reports`) are written from exactly the runs asked for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import multiprocessing
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+from sb3_gaxnet.reproduce.runs import LEARNERS, SMOKE_OVERRIDES, VARIANTS, RunSpec, check_done, run_one
+
+DEFAULT_OUT = "benchmark_runs"
+SMOKE_OUT = "benchmark_runs_smoke"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.reproduce", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--learners", nargs="+", default=list(LEARNERS), choices=LEARNERS)
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        default=["paper"],
+        choices=list(VARIANTS),
+        help="task variants (paper: UAVURLLC-v0; the others are beyond the paper)",
+    )
+    parser.add_argument(
+        "--hparams",
+        nargs="+",
+        default=["paper"],
+        choices=["paper", "fast"],
+        help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned, batched)",
+    )
+    parser.add_argument("--seeds", type=int, default=5, help="seeds 0 .. n-1")
+    parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
+    parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation during training")
+    parser.add_argument("--final-episodes", type=int, default=100, help="episodes of the final evaluation")
+    parser.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="parallel processes")
+    parser.add_argument("--out", help=f"output folder (default: {DEFAULT_OUT}, or {SMOKE_OUT} with --smoke)")
+    parser.add_argument("--aggregate-only", action="store_true", help="only rebuild tables and figures")
+    parser.add_argument("--force", action="store_true", help="rerun finished runs whose settings differ")
+    parser.add_argument("--smoke", action="store_true", help="a tiny budget to check the pipeline (2 seeds, 20 episodes)")
+    args = parser.parse_args(argv)
+    if args.smoke:
+        args.seeds, args.episodes, args.eval_every, args.eval_episodes, args.final_episodes = 2, 20, 10, 4, 4
+    if args.out is None:
+        args.out = SMOKE_OUT if args.smoke else DEFAULT_OUT
+    for name in ("seeds", "episodes", "eval_every", "eval_episodes", "final_episodes", "workers"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    return args
+
+
+def specs_of(args: argparse.Namespace) -> list[RunSpec]:
+    """The runs the arguments ask for."""
+    return [
+        RunSpec(
+            learner,
+            variant,
+            seed,
+            args.episodes,
+            args.eval_every,
+            args.eval_episodes,
+            args.final_episodes,
+            args.out,
+            hparams,
+            SMOKE_OVERRIDES.get(learner, ()) if args.smoke else (),
+        )
+        for variant in args.variants
+        for hparams in args.hparams
+        for seed in range(args.seeds)
+        for learner in args.learners
+    ]
+
+
+def _todo(specs: list[RunSpec], force: bool) -> list[RunSpec]:
+    todo, refused = [], []
+    for spec in specs:
+        try:
+            if not check_done(spec):
+                todo.append(spec)
+        except ValueError as error:  # finished with other settings
+            if force:
+                todo.append(spec)
+            else:
+                refused.append(str(error))
+    if refused:
+        raise SystemExit("refusing to mix runs of other settings (--force reruns them):\n" + "\n".join(refused))
+    return todo
+
+
+def main(argv: list[str] | None = None) -> None:
+    from sb3_gaxnet.reproduce.reports import aggregate
+
+    args = parse_args(argv)
+    specs = specs_of(args)
+    if not args.aggregate_only:
+        todo = _todo(specs, args.force)
+        print(
+            f"{len(specs)} runs, {len(specs) - len(todo)} already done, {len(todo)} to do on {args.workers} workers",
+            flush=True,
+        )
+        _run_all(todo, args.workers)
+    for variant in args.variants:
+        for hparams in args.hparams:
+            root = Path(args.out) / variant / hparams
+            group = [spec for spec in specs if spec.variant == variant and spec.hparams == hparams]
+            print(f"\n## {variant} ({VARIANTS[variant]}), {hparams} hyperparameters\n")
+            print(aggregate(group, root))
+            print(f"\nTables and figures in {root}")
+
+
+def _exit_with(parent_pid: int) -> None:
+    """Worker initialiser: exit as soon as the process that started the pool is gone (even after kill -9)."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def worker_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """Spawned worker processes that die with this one."""
+    context = multiprocessing.get_context("spawn")
+    return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_exit_with, initargs=(os.getpid(),))
+
+
+def _run_all(todo: list[RunSpec], workers: int) -> None:
+    from tqdm import tqdm
+
+    if not todo:
+        return
+    with worker_pool(workers) as pool, tqdm(total=len(todo), unit="run") as bar:
+        futures = {pool.submit(run_one, spec): spec for spec in todo}
+        for future in concurrent.futures.as_completed(futures):
+            spec = futures[future]
+            summary = future.result()
+            bar.write(
+                f"{spec.variant}/{spec.hparams}/{spec.learner}/seed_{spec.seed}: return {summary['return_mean']:.2f}, "
+                f"collisions {summary['collisions_per_episode']:.2f}, {summary['wall_time_s']:.0f} s"
+            )
+            bar.update()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,271 @@
+"""The runs of ``python -m sb3_gaxnet.reproduce``: one learner x variant x seed, trained and evaluated.
+
+Learners: GAXNet (``GAXNetPolicy``), attention without exchange (``AttentionPolicy``), QMIX
+(``RNNPolicy``), parameter-sharing PPO (SuperSuit + SB3 PPO); references: the greedy chase and
+uniformly random play. Hyperparameters come from the packaged Zoo files (``zoo_configs/``, keyed by env id).
+
+A run writes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``: ``config.json`` (its
+:meth:`RunSpec.identity` and the hyperparameters), ``command.txt``, ``monitor.csv``,
+``evaluations.npz`` (greedy evaluations during training), ``model.zip`` (checkpointed at every
+evaluation, atomically), ``final.npz`` and ``summary.json`` (the final evaluation, with the identity).
+
+**Provenance.** A run is identified by everything that determines it (:meth:`RunSpec.identity`:
+learner, variant, seed, budget, evaluation settings, the resolved hyperparameters, the env's
+config and the package version). A finished run counts as done only if its stored identity equals
+the one asked for; :func:`check_done` says what differs otherwise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shlex
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_gaxnet.common.save_util import atomic_save
+from uav_urllc import GreedyChasePolicy, UAVURLLCConfig
+
+#: Task variants and their env ids (registered by ``uav_urllc``).
+VARIANTS = {
+    "paper": "UAVURLLC-v0",
+    "random_init": "UAVURLLCRandomInit-v0",
+    "uav6": "UAVURLLC6-v0",
+    "uav8": "UAVURLLC8-v0",
+}
+#: Learners: (Zoo file, policy override); PS-PPO and the references are handled apart.
+TRAINED = {
+    "gaxnet": ("gaxnet_qmix", "GAXNetPolicy"),
+    "attention": ("gaxnet_qmix", "AttentionPolicy"),
+    "qmix": ("qmix", "RNNPolicy"),
+    "ps_ppo": ("ppo", None),
+}
+REFERENCES = ("greedy", "random")
+LEARNERS = (*TRAINED, *REFERENCES)
+LABELS = {
+    "gaxnet": "GAXNet",
+    "attention": "Attention (no exchange)",
+    "qmix": "QMIX",
+    "ps_ppo": "PS-PPO",
+    "greedy": "greedy chase",
+    "random": "random",
+}
+#: ``--smoke``: batches small enough to train within a 20-episode budget.
+SMOKE_OVERRIDES = {
+    "gaxnet": (("batch_size", 4), ("buffer_size", 50)),
+    "attention": (("batch_size", 4), ("buffer_size", 50)),
+    "qmix": (("batch_size", 4), ("buffer_size", 50)),
+    "ps_ppo": (("n_steps", 20), ("batch_size", 64)),
+}
+EVAL_SEED = 10_000  # evaluation episodes are seeded apart from every training seed
+FINAL_SEED = 20_000
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of the benchmark."""
+
+    learner: str
+    variant: str
+    seed: int
+    episodes: int
+    eval_every: int
+    eval_episodes: int
+    final_episodes: int
+    out: str
+    hparams: str = "paper"  # which Zoo files: ``<algo>.yml`` (paper) or ``<algo>_fast.yml`` (tuned)
+    overrides: tuple[tuple[str, Any], ...] = ()  # hyperparameters replacing the Zoo file's (``--smoke``)
+
+    @property
+    def env_id(self) -> str:
+        return VARIANTS[self.variant]
+
+    @property
+    def path(self) -> Path:
+        return Path(self.out) / self.variant / self.hparams / self.learner / f"seed_{self.seed}"
+
+    def hyperparams(self) -> dict[str, Any]:
+        """The resolved hyperparameters of a trained learner: its Zoo file's, with the overrides ({} for a reference)."""
+        from sb3_gaxnet.zoo import load_hyperparams
+
+        if self.learner in REFERENCES:
+            return {}
+        zoo_file, policy = TRAINED[self.learner]
+        if self.hparams == "fast" and self.learner != "ps_ppo":
+            zoo_file += "_fast"
+        params = {**load_hyperparams(zoo_file, self.env_id), **dict(self.overrides)}
+        params.pop("n_timesteps", None)
+        if policy is not None:
+            params["policy"] = policy
+        return params
+
+    def identity(self) -> dict[str, Any]:
+        """Everything that determines the run's result, as JSON values (the output folder is not part of it).
+
+        A reference is not trained: its identity leaves out the training budget and hyperparameters.
+        """
+        import sb3_gaxnet
+
+        identity: dict[str, Any] = {
+            "learner": self.learner,
+            "variant": self.variant,
+            "seed": self.seed,
+            "final_episodes": self.final_episodes,
+            "env_kwargs": env_kwargs(self.variant),
+            "version": sb3_gaxnet.__version__,
+        }
+        if self.learner not in REFERENCES:
+            identity.update(
+                episodes=self.episodes,
+                eval_every=self.eval_every,
+                eval_episodes=self.eval_episodes,
+                hparams=self.hparams,
+                hyperparams=self.hyperparams(),
+            )
+        return json.loads(json.dumps(identity, default=str))  # tuples as lists, as read back from JSON
+
+
+def env_kwargs(variant: str) -> dict[str, Any]:
+    """The config overrides of a variant's env id."""
+    import gymnasium as gym
+
+    return dict(gym.spec(VARIANTS[variant]).kwargs)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    atomic_save(path, lambda target: Path(target).write_text(json.dumps(data, indent=2, default=str)), "json")
+
+
+def check_done(spec: RunSpec) -> bool:
+    """Whether ``spec`` has finished: its ``summary.json`` exists and holds the same identity.
+
+    :raises ValueError: a finished run at the same path has another identity (the message names the differences)
+    """
+    path = spec.path / "summary.json"
+    if not path.exists():
+        return False
+    stored = json.loads(path.read_text()).get("identity")
+    expected = spec.identity()
+    if stored == expected:
+        return True
+    if stored is None:
+        differences = ["it has no identity (written by an older version)"]
+    else:
+        keys = sorted(set(stored) | set(expected))
+        differences = [
+            f"{key}: stored {stored.get(key)!r}, asked {expected.get(key)!r}"
+            for key in keys
+            if stored.get(key) != expected.get(key)
+        ]
+    raise ValueError(f"{spec.path} holds a finished run that differs from the one asked for ({'; '.join(differences)})")
+
+
+def _save_result(path: Path, result, extra: dict[str, Any]) -> dict[str, Any]:
+    arrays = {
+        field.name: getattr(result, field.name)
+        for field in dataclasses.fields(result)
+        if field.name != "config" and getattr(result, field.name) is not None
+    }
+    np.savez_compressed(path / "final.npz", **arrays)
+    summary = {**result.summary(), **extra}
+    _write_json(path / "summary.json", summary)
+    return summary
+
+
+def _command(spec: RunSpec) -> str:
+    """The command that (re)runs ``spec`` alone (with the other seeds below it)."""
+    arguments = ["--learners", spec.learner, "--variants", spec.variant, "--hparams", spec.hparams]
+    arguments += ["--seeds", str(spec.seed + 1), "--episodes", str(spec.episodes), "--eval-every", str(spec.eval_every)]
+    arguments += ["--eval-episodes", str(spec.eval_episodes), "--final-episodes", str(spec.final_episodes)]
+    arguments += ["--out", spec.out]
+    return "python -m sb3_gaxnet.reproduce " + " ".join(shlex.quote(a) for a in arguments)
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """Train (unless a reference) and evaluate one learner x seed from scratch; returns its summary."""
+    import torch
+
+    from sb3_gaxnet.evaluation import RandomPolicy, evaluate
+
+    torch.set_num_threads(1)
+    path = spec.path
+    (path / "summary.json").unlink(missing_ok=True)  # a rerun (--force) is unfinished until it ends
+    path.mkdir(parents=True, exist_ok=True)
+    config = UAVURLLCConfig(**env_kwargs(spec.variant))
+    start = time.time()
+    identity = spec.identity()
+    (path / "command.txt").write_text(_command(spec) + "\n")
+    _write_json(path / "config.json", {**identity, "out": spec.out})
+    if spec.learner in REFERENCES:
+        policy = GreedyChasePolicy(config) if spec.learner == "greedy" else RandomPolicy(spec.seed)
+        result = evaluate(policy, spec.final_episodes, seed=FINAL_SEED, config=config)
+    else:
+        model, actor = _build(spec, config)
+        agents_per_entry = config.n_uavs if spec.learner == "ps_ppo" else 1  # PS-PPO: one VecEnv entry per UAV
+        callback = _EvaluationCallback(spec, config, actor, agents_per_entry)
+        model.learn(spec.episodes * config.episode_length * agents_per_entry, callback=callback)
+        result = evaluate(actor(model), spec.final_episodes, seed=FINAL_SEED, config=config)
+    extra = {"wall_time_s": time.time() - start, "learner": spec.learner, "seed": spec.seed, "identity": identity}
+    return _save_result(path, result, extra)
+
+
+class _EvaluationCallback(BaseCallback):
+    """Greedy evaluation (and an atomic checkpoint) every ``eval_every`` completed training iterations."""
+
+    def __init__(self, spec: RunSpec, config: UAVURLLCConfig, actor, agents_per_entry: int) -> None:
+        super().__init__()
+        self.spec, self.config, self.actor, self.agents_per_entry = spec, config, actor, agents_per_entry
+        self.episodes, self.iterations, self.curve = 0, [], []
+
+    def _evaluate(self) -> None:
+        from sb3_gaxnet.evaluation import evaluate
+
+        result = evaluate(self.actor(self.model), self.spec.eval_episodes, seed=EVAL_SEED, config=self.config)
+        self.iterations.append(self.episodes)
+        self.curve.append(result.returns)
+        path = self.spec.path
+        np.savez(path / "evaluations.npz", iterations=np.array(self.iterations), returns=np.array(self.curve))
+        self.model.save(path / "model.zip")
+        _write_json(path / "progress.json", {"iteration": self.episodes, "return": float(result.returns.mean())})
+
+    def _on_training_start(self) -> None:
+        self._evaluate()
+
+    def _on_step(self) -> bool:
+        finished = int(np.sum(self.locals["dones"]))
+        if finished:
+            before = self.episodes // self.spec.eval_every
+            self.episodes += finished // self.agents_per_entry
+            due = self.episodes // self.spec.eval_every > before or self.episodes >= self.spec.episodes
+            if due and self.iterations[-1] != self.episodes:
+                self._evaluate()
+        return True
+
+
+def _build(spec: RunSpec, config: UAVURLLCConfig):
+    """The model and a function making its joint-env actor."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    params = spec.hyperparams()
+    n_envs = params.pop("n_envs", 1)
+    monitor = str(spec.path / "monitor.csv")
+    if spec.learner == "ps_ppo":
+        from stable_baselines3 import PPO
+
+        from sb3_gaxnet.ps_ppo import SharedPolicyActor, make_ps_ppo_env
+
+        env = make_ps_ppo_env(n_envs, seed=spec.seed, **env_kwargs(spec.variant))
+        env = VecMonitor(env.venv, filename=monitor)  # replace the plain VecMonitor by one that writes the file
+        model = PPO(params.pop("policy"), env, seed=spec.seed, device="cpu", **params)
+        return model, SharedPolicyActor
+    from sb3_gaxnet import GAXNetQMIX
+    from uav_urllc import UAVURLLCVecEnv
+
+    venv = UAVURLLCVecEnv(n_envs, config=config)
+    venv.seed(spec.seed)
+    model = GAXNetQMIX(env=VecMonitor(venv, filename=monitor), seed=spec.seed, device="cpu", **params)
+    return model, lambda m: m
