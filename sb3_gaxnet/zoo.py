@@ -90,27 +90,19 @@ def load_hyperparams(name: str, env_id: str) -> dict[str, Any]:
 
 
 def sample_gaxnet_qmix_params(trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Optuna search space of GAXNetQMIX and QMIX (Zoo sampler signature)."""
-    params = {
-        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
-        "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64]),
-        "td_lambda": trial.suggest_categorical("td_lambda", [0.0, 0.4, 0.6, 0.8]),
-        "target_update_interval": trial.suggest_categorical("target_update_interval", [10, 20, 50, 200]),
-        "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99]),
-        "exploration_initial_eps": trial.suggest_categorical("exploration_initial_eps", [0.3, 0.6, 1.0]),
-        "exploration_fraction": trial.suggest_categorical("exploration_fraction", [0.05, 0.1, 0.2]),
-        "hidden_dim": trial.suggest_categorical("hidden_dim", [32, 64]),
-    }
-    return convert_gaxnet_qmix_params(params)
+    """The Zoo's ``--optimize`` sampler of GAXNetQMIX and QMIX: :func:`sb3_gaxnet.tune.sample_hyperparams`
+    (the one search space) with the Zoo's ``n_envs`` (Zoo sampler signature)."""
+    from sb3_gaxnet.tune import sample_hyperparams
+
+    arguments, _, _ = constructor_arguments(sample_hyperparams(trial, n_envs=n_envs))
+    return arguments
 
 
 def convert_gaxnet_qmix_params(params: dict[str, Any]) -> dict[str, Any]:
-    """Trial parameters to constructor arguments (Zoo converter signature)."""
-    params = dict(params)
-    hidden_dim = params.pop("hidden_dim", None)
-    if hidden_dim is not None:
-        params["policy_kwargs"] = {"hidden_dim": hidden_dim}
-    return params
+    """A Zoo trial's parameters to constructor arguments (Zoo converter signature, for ``--trial-id``)."""
+    import optuna
+
+    return sample_gaxnet_qmix_params(optuna.trial.FixedTrial(params), 0, params["n_envs"], {})
 
 
 def register_algorithms() -> None:
@@ -121,6 +113,21 @@ def register_algorithms() -> None:
     for name in ALGORITHMS:
         hyperparams_opt.HYPERPARAMS_SAMPLER[name] = sample_gaxnet_qmix_params
         hyperparams_opt.HYPERPARAMS_CONVERTER[name] = convert_gaxnet_qmix_params
+
+
+def constructor_arguments(params: dict[str, Any]) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """Split Zoo-style hyperparameters into constructor arguments, ``n_envs`` (default 1) and the env's
+    ``env_kwargs``; ``n_timesteps`` is dropped and a ``lin_x`` learning rate becomes a linear schedule from x
+    to 0 over the run, as the Zoo does."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    params = dict(params)
+    params.pop("n_timesteps", None)
+    n_envs, env_kwargs = params.pop("n_envs", 1), dict(params.pop("env_kwargs", None) or {})
+    rate = params.get("learning_rate")
+    if isinstance(rate, str) and rate.startswith("lin_"):
+        params["learning_rate"] = LinearSchedule(float(rate[len("lin_") :]), 0.0, 1.0)
+    return params, n_envs, env_kwargs
 
 
 def zoo_argv(argv: list[str]) -> list[str]:

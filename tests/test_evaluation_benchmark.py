@@ -105,6 +105,9 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     table = (root / "results.md").read_text()
     for label in ("GAXNet", "Attention (no exchange)", "QMIX", "PS-PPO", "greedy chase", "random"):
         assert f"| {label} |" in table
+    assert "| best evaluation | mean of last 5 evaluations |" in table
+    seeds = (root / "seeds.csv").read_text().splitlines()
+    assert seeds[0] == "learner,seed,return,collisions" and len(seeds) == 1 + 12
     for figure in ("learning_curves", "trajectories", "urllc_per_slot", "attention"):
         assert (root / "figures" / f"{figure}.png").stat().st_size > 10_000
     comparison = (root / "paper_comparison.md").read_text()

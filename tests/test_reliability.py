@@ -58,6 +58,17 @@ def test_the_cli_refuses_stale_runs_and_aggregates_exactly_the_runs_asked(tmp_pa
     assert json.loads((tmp_path / "paper/paper/random/seed_0/summary.json").read_text())["identity"]["final_episodes"] == 6
 
 
+def test_held_out_seeds_and_the_seeds_table(tmp_path):
+    cli.main(_references(tmp_path, "--first-seed", "10", "--seeds", "2"))
+    root = tmp_path / "paper" / "paper"
+    assert sorted(p.name for p in (root / "random").iterdir()) == ["seed_10", "seed_11"]
+    rows = (root / "seeds.csv").read_text().splitlines()
+    assert rows[0] == "learner,seed,return,collisions" and rows[1].startswith("random,10,") and len(rows) == 5
+    assert "--first-seed 10 --seeds 1" in (root / "random" / "seed_10" / "command.txt").read_text()
+    with pytest.raises(ValueError, match="PS-PPO has only the paper's settings"):
+        RunSpec("ps_ppo", "paper", 0, 20, 10, 4, 4, str(tmp_path), hparams="tuned").hyperparams()
+
+
 def test_smoke_runs_go_elsewhere_by_default():
     assert cli.parse_args(["--smoke"]).out == cli.SMOKE_OUT != cli.parse_args([]).out == cli.DEFAULT_OUT
     assert cli.parse_args(["--smoke", "--out", "x"]).out == "x"

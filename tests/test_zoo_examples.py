@@ -34,7 +34,11 @@ def test_zoo_argv_adds_the_packaged_config_once(tmp_path):
     mine.write_text("{}")
     assert zoo_argv([*argv, "--conf-file", str(mine)]) == [*argv, "--conf-file", str(mine)]
     assert zoo_argv(["train.py", "--algo", "ppo"]) == ["train.py", "--algo", "ppo"]
-    assert convert_gaxnet_qmix_params({"hidden_dim": 32, "gamma": 0.9}) == {"gamma": 0.9, "policy_kwargs": {"hidden_dim": 32}}
+    from sb3_gaxnet.tune import HAND_TUNED
+
+    zoo_params = {key: value for key, value in HAND_TUNED.items() if key != "time_feature"}
+    converted = convert_gaxnet_qmix_params(zoo_params)
+    assert converted["gradient_steps"] == 4 and "n_envs" not in converted and "env_kwargs" not in converted
 
 
 @pytest.mark.parametrize("algo", ["gaxnet_qmix", "qmix"])
@@ -116,6 +120,7 @@ def test_zoo_optimize_two_trials(tmp_path):
             "--seed",
             "0",
             *TINY,
+            "buffer_size:200",  # holds every sampled batch size
         ],
         cwd=tmp_path,
     )

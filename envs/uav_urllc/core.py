@@ -183,10 +183,13 @@ class UAVURLLCCore:
         self.rng = BatchedRandom(b)
         self.urllc_range = config.urllc_range
         self._scale = 1.0 / config.grid_size if config.normalize_obs else 1.0
-        # Lengths are scaled by 1 / L when normalize_obs; the observability flags e^{n,m} are not.
-        flags = np.zeros(config.flat_obs_dim, dtype=bool)
-        flags[config.own_dim + config.pair_dim :: config.pair_dim + 1] = True
-        self._feature_scale = np.where(flags, 1.0, self._scale)
+        # Lengths are scaled by 1 / L when normalize_obs; the time feature and the flags e^{n,m} are not.
+        unscaled = np.zeros(config.flat_obs_dim, dtype=bool)
+        unscaled[config.kinematic_dim : config.own_dim] = True
+        unscaled[config.own_dim + config.pair_dim :: config.pair_dim + 1] = True
+        self._feature_scale = np.where(unscaled, 1.0, self._scale)
+        # The columns of o^n_t that enter the global state: all but the time feature (which comes once, at the end).
+        self._state_columns = np.delete(np.arange(config.flat_obs_dim), np.arange(config.kinematic_dim, config.own_dim))
         self._centre = np.full(2, config.grid_size / 2)
         self._action_steps = ACTION_VECTORS * config.uav_step
         # others_index[n, j] is agent n's j-th other agent m (m != n, increasing m).
@@ -331,8 +334,9 @@ class UAVURLLCCore:
         """Move every UAV and the target one slot.
 
         :param actions: ``(B, N)`` integers in 0..7 (see :data:`ACTION_VECTORS`)
-        :return: team reward ``(B,)``, truncated ``(B,)`` (the time limit was reached), and the
-            per-slot URLLC metrics (:data:`METRIC_KEYS`, each an array of shape ``(B,)``)
+        :return: team reward ``(B,)``, done ``(B,)`` (the episode has played its ``episode_length``
+            slots: a truncation, or a termination with ``time_feature``; :meth:`episode_ends` tells
+            which), and the per-slot URLLC metrics (:data:`METRIC_KEYS`, each an array of shape ``(B,)``)
         """
         actions = self.validate_actions(actions)
         if self.needs_reset.any():
@@ -359,10 +363,32 @@ class UAVURLLCCore:
         metrics = self._urllc_metrics(d_target)
         metrics["n_in_range"] = (d_target < self.urllc_range).sum(axis=-1)
         metrics["collisions"] = np.triu(d_pairs < cfg.collision_distance, k=1).sum(axis=(1, 2))
-        truncated = self.t >= cfg.episode_length
-        self.needs_reset |= truncated
+        done = self.t >= cfg.episode_length
+        self.needs_reset |= done
         self._update_observation(index, first=False, d_pairs=d_pairs)
-        return reward, truncated, metrics
+        return reward, done, metrics
+
+    def episode_ends(self, done: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Split the ``done`` flags of :meth:`step` into Gymnasium's ``(terminated, truncated)``.
+
+        Without ``time_feature`` the end of an episode is a time limit (``truncated``); with it the
+        observation tells the time left, so the end is a terminal state (``terminated``)
+        (``config.time_limit_is_terminal``; ``docs/task.rst``, section Time feature).
+
+        :param done: ``(B,)`` bools
+        :return: ``terminated`` and ``truncated``, new ``(B,)`` bool arrays, one of them all false
+        """
+        done = np.asarray(done, dtype=bool)
+        never = np.zeros_like(done)
+        return (done.copy(), never) if self.config.time_limit_is_terminal else (never, done.copy())
+
+    def remaining_time(self) -> np.ndarray:
+        """The time feature (T - t) / T of every environment, float64 ``(B,)``: 1 at reset, 0 after the last slot.
+
+        t is the number of slots played and T = ``episode_length``; observations carry it with ``time_feature``.
+        """
+        length = self.config.episode_length
+        return (length - self.t) / length
 
     def _move_to_waypoint(self) -> None:
         step = self.config.target_step
@@ -405,6 +431,8 @@ class UAVURLLCCore:
         prev_to_target = self.prev_target[index, None, :] - prev_pos
         own = [pos, to_target, np.linalg.norm(to_target, axis=-1, keepdims=True)]
         own += [prev_pos, prev_to_target, np.linalg.norm(prev_to_target, axis=-1, keepdims=True)]
+        if self.config.time_feature:
+            own.append(np.broadcast_to(self.remaining_time()[index, None, None], (len(index), n, 1)))
         # For agent n and its j-th other agent m: l^{n,m} = l^m - l^n, d^{n,m} and e^{n,m}.
         rel = pos[:, self.others_index, :] - pos[:, :, None, :]
         d_pairs = self._pair_distances(pos) if d_pairs is None else d_pairs[index]
@@ -416,14 +444,23 @@ class UAVURLLCCore:
         self._flat[index] = flat
 
     def flat_observation(self) -> np.ndarray:
-        """The paper's per-agent observations o^n_t, float32 ``(B, N, D)`` (D = 22 for N = 4)."""
+        """The paper's per-agent observations o^n_t, float32 ``(B, N, D)`` (D = ``config.flat_obs_dim``, 22 for N = 4)."""
         return self._flat.astype(np.float32)
 
     def global_state(self) -> np.ndarray:
-        """s_t = [o^1_t .. o^N_t, l^c_t, o^1_{t-1} .. o^N_{t-1}, l^c_{t-1}], float32 ``(B, S)``."""
+        """s_t = [o^1_t .. o^N_t, l^c_t, o^1_{t-1} .. o^N_{t-1}, l^c_{t-1}], float32 ``(B, S)``.
+
+        With ``time_feature`` the o^n appear without their time feature, and s_t ends with it once:
+        [..., l^c_{t-1}, (T - t) / T]; S = ``config.state_dim``.
+        """
         b = self.num_envs
-        parts = [self._flat.reshape(b, -1), self.target * self._scale]
-        parts += [self._prev_flat.reshape(b, -1), self.prev_target * self._scale]
+        flat, prev_flat = self._flat, self._prev_flat
+        if self.config.time_feature:
+            flat, prev_flat = flat[..., self._state_columns], prev_flat[..., self._state_columns]
+        parts = [flat.reshape(b, -1), self.target * self._scale]
+        parts += [prev_flat.reshape(b, -1), self.prev_target * self._scale]
+        if self.config.time_feature:
+            parts.append(self.remaining_time()[:, None])
         return np.concatenate(parts, axis=-1).astype(np.float32)
 
     def joint_observation(self) -> dict[str, np.ndarray]:

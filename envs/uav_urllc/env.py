@@ -13,6 +13,7 @@ from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
 from uav_urllc.rendering import render_frame
+from uav_urllc.shaping import DistancePotential
 
 
 def metrics_info(metrics: dict[str, np.ndarray], index: int) -> dict[str, Any]:
@@ -41,6 +42,11 @@ class _CoreEnv(gym.Env):
         self._seeded = False
 
     @property
+    def shaping_potential(self) -> DistancePotential:
+        """The task's potential for shaping a learner's training reward (:mod:`uav_urllc.shaping`)."""
+        return DistancePotential(self.config)
+
+    @property
     def max_episode_steps(self) -> int:
         return self.config.episode_length
 
@@ -55,8 +61,9 @@ class _CoreEnv(gym.Env):
         return self._observation(), {}
 
     def step(self, action):
-        reward, truncated, metrics = self.core.step(self._joint_actions(action))
-        return self._observation(), float(reward[0]), False, bool(truncated[0]), metrics_info(metrics, 0)
+        reward, done, metrics = self.core.step(self._joint_actions(action))
+        terminated, truncated = self.core.episode_ends(done)
+        return self._observation(), float(reward[0]), bool(terminated[0]), bool(truncated[0]), metrics_info(metrics, 0)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode == "rgb_array":
@@ -74,9 +81,11 @@ class UAVURLLCEnv(_CoreEnv):
     """``UAVURLLC-v0``: N fixed-wing UAVs keep a moving ground user in URLLC range, avoiding each other.
 
     * observation: ``Dict(own=Box(N, 10), others=Box(N, N-1, 3), observable=Box(N, N-1), state=Box(S))``
-      (``docs/algorithm.rst``, section Observation contract; S = 180 for N = 4);
+      (``docs/algorithm.rst``, section Observation contract; S = 180 for N = 4); with
+      ``time_feature=True``, ``own`` is ``Box(N, 11)`` and S = 181 (``docs/task.rst``, section Time feature);
     * action: ``MultiDiscrete([8] * N)``, one compass move per UAV (E, W, N, S, NE, NW, SE, SW);
-    * reward: the team reward of the paper; truncation after ``episode_length`` (20) slots;
+    * reward: the team reward of the paper; truncation after ``episode_length`` (20) slots
+      (termination with ``time_feature=True``);
     * info: the per-slot URLLC metrics (:data:`uav_urllc.core.METRIC_KEYS`).
 
     Keyword arguments other than ``render_mode`` and ``config`` are fields of
@@ -101,8 +110,9 @@ class UAVURLLCEnv(_CoreEnv):
 class UAVURLLCSingleEnv(_CoreEnv):
     """``UAVURLLCSingle-v0``: one UAV keeps the moving ground user in URLLC range.
 
-    Observation ``Box(10)`` (the UAV's own features), action ``Discrete(8)``; usable as is by SB3's
-    DQN and PPO. The other keyword arguments are config fields (``n_uavs`` is fixed to 1).
+    Observation ``Box(10)`` (the UAV's own features; ``Box(11)`` with ``time_feature=True``), action
+    ``Discrete(8)``; usable as is by SB3's DQN and PPO. The other keyword arguments are config fields
+    (``n_uavs`` is fixed to 1).
     """
 
     def __init__(self, render_mode: str | None = None, config: UAVURLLCConfig | None = None, **config_kwargs) -> None:

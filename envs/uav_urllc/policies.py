@@ -15,7 +15,9 @@ class GreedyChasePolicy:
     Each UAV picks the move minimising its predicted distance to the ground user one slot ahead
     (extrapolating the user's last displacement), plus a penalty for ending a slot within
     ``collision_distance + uav_step + safety_margin`` of an observed UAV (the others may fly one
-    step towards it). It reads only its own observation, so it runs decentralised.
+    step towards it). It reads only its own observation, so it runs decentralised. It reads the
+    kinematic own features by index (the first ``config.kinematic_dim``) and ignores the time
+    feature that ``time_feature=True`` appends after them, so it acts the same with or without it.
     Follows SB3's ``predict`` signature, so ``evaluate_policy`` works with it.
 
     :param config: the task's config (needed to undo observation normalisation)

@@ -34,10 +34,10 @@ def flatten_agent_observation(own: np.ndarray, others: np.ndarray, observable: n
     the own features, then for every other agent m in increasing order (:func:`other_agents`) its
     pair features and observability flag. The inverse is :func:`split_agent_observation`.
 
-    :param own: ``(..., N, d)`` own features (d = 10)
+    :param own: ``(..., N, d)`` own features (d = ``config.own_dim``: 10, or 11 with ``time_feature``)
     :param others: ``(..., N, N - 1, p)`` pair features of the other agents (p = 3)
     :param observable: ``(..., N, N - 1)`` observability flags e^{n,m}
-    :return: ``(..., N, d + (p + 1) (N - 1))``, of the arrays' common dtype (D = 22 for N = 4)
+    :return: ``(..., N, d + (p + 1) (N - 1))``, of the arrays' common dtype (D = 22 for N = 4 and d = 10)
     """
     own, others, observable = np.asarray(own), np.asarray(others), np.asarray(observable)
     lead = own.shape[:-1]  # (..., N)
@@ -75,10 +75,21 @@ def split_agent_observation(
     )
 
 
-def _own_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+def _kinematic_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
     # position in [0, L], vector to the target in [-L, L], its length in [0, 1.5 L]; at t and t - 1
     unit = 1.0 if config.normalize_obs else config.grid_size
     return np.array([0, 0, -1, -1, 0] * 2) * unit, np.array([1, 1, 1, 1, 1.5] * 2) * unit
+
+
+def _time_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    # the remaining fraction of the episode (T - t) / T in [0, 1], never scaled (no entries without time_feature)
+    return np.zeros(config.time_dim), np.ones(config.time_dim)
+
+
+def _own_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    # the kinematic features, then the time feature if any
+    (kin_low, kin_high), (time_low, time_high) = _kinematic_bounds(config), _time_bounds(config)
+    return np.concatenate([kin_low, time_low]), np.concatenate([kin_high, time_high])
 
 
 def _pair_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -87,10 +98,7 @@ def _pair_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-1, -1, 0]) * unit, np.array([1, 1, 1.5]) * unit
 
 
-def flat_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of the flat per-agent observation o^n_t, in observation units
-    (``docs/task.rst``, section Observations and actions)."""
-    own_low, own_high = _own_bounds(config)
+def _flat_bounds(config: UAVURLLCConfig, own_low: np.ndarray, own_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pair_low, pair_high = _pair_bounds(config)
     n_others = config.n_uavs - 1  # each other agent adds its pair features and the flag e in {0, 1}
     low = np.concatenate([own_low, np.tile([*pair_low, 0.0], n_others)]).astype(np.float32)
@@ -98,25 +106,37 @@ def flat_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+def flat_bounds(config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the flat per-agent observation o^n_t, in observation units
+    (``docs/task.rst``, section Observations and actions)."""
+    return _flat_bounds(config, *_own_bounds(config))
+
+
 def flat_observation_space(config: UAVURLLCConfig) -> spaces.Box:
-    """``Box(D)`` of one agent's flat observation (the PettingZoo face); D = 22 for N = 4."""
+    """``Box(D)`` of one agent's flat observation (the PettingZoo face); D = 22 for N = 4 (23 with ``time_feature``)."""
     low, high = flat_bounds(config)
     return spaces.Box(low, high, dtype=np.float32)
 
 
 def own_observation_space(config: UAVURLLCConfig) -> spaces.Box:
-    """``Box(10)`` of one agent's own features (the single-UAV face)."""
+    """``Box(own_dim)`` of one agent's own features (the single-UAV face): 10, or 11 with ``time_feature``."""
     low, high = _own_bounds(config)
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 def state_space(config: UAVURLLCConfig) -> spaces.Box:
-    """``Box(S)`` of the global state s_t; S = 180 for N = 4."""
-    low, high = flat_bounds(config)
+    """``Box(S)`` of the global state s_t; S = ``config.state_dim``, 180 for N = 4 (181 with ``time_feature``).
+
+    Every o^n_t and o^n_{t-1} appears without its time feature; the time feature, if any, comes once at the end.
+    """
+    low, high = _flat_bounds(config, *_kinematic_bounds(config))
     unit = 1.0 if config.normalize_obs else config.grid_size
     half_low = np.concatenate([np.tile(low, config.n_uavs), [0.0, 0.0]])
     half_high = np.concatenate([np.tile(high, config.n_uavs), [unit, unit]])
-    return spaces.Box(np.tile(half_low, 2).astype(np.float32), np.tile(half_high, 2).astype(np.float32), dtype=np.float32)
+    time_low, time_high = _time_bounds(config)
+    low = np.concatenate([np.tile(half_low, 2), time_low]).astype(np.float32)
+    high = np.concatenate([np.tile(half_high, 2), time_high]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
 
 
 def joint_observation_space(config: UAVURLLCConfig) -> spaces.Dict:

@@ -23,9 +23,9 @@ Manual control       No
 Agents               ``agents = ["uav_0", ..., "uav_{N-1}"]`` (N = 4 by default)
 Action shape         (1,)
 Action values        0..7
-Observation shape    (10 + 4 (N - 1),): 22 for N = 4
+Observation shape    (10 + 4 (N - 1),): 22 for N = 4 (one more with ``time_feature=True``)
 Observation values   lengths divided by the grid side L (``normalize_obs=True``); flags in {0, 1}
-State shape          (2 (22 N + 2),): 180 for N = 4
+State shape          (2 (22 N + 2),): 180 for N = 4 (181 with ``time_feature=True``)
 Average total reward greedy chase about 27, uniform random about 2 (the team reward, per agent)
 ==================== ====================================================================
 
@@ -41,6 +41,10 @@ to the ground user, d^{n,c} its length), then for every other UAV m in increasin
 (closer than 563 m) costs 1.0 in total.
 
 **Episode**: ``max_cycles`` (20) slots, then every agent is truncated; collisions never end it.
+
+**Time feature** (``time_feature=True``, beyond the paper): the own features end with the remaining
+fraction of the episode ``(T - t) / T`` (1 at reset, 0 in the last observation), the state ends with
+it once, and the end of the episode is a termination (every agent terminated, none truncated).
 
 **Infos**: every agent's info holds the slot's URLLC metrics of the served user: ``latency_s``
 (``inf`` when infeasible), ``log10_error_rate``, ``error_rate``, ``serving_uav``, ``n_in_range``,
@@ -130,15 +134,15 @@ class UAVURLLCParallelEnv(ParallelEnv):
         if extra:
             raise ValueError(f"actions given for unknown or finished agents {extra}; agents are {self.agents}")
         joint = np.array([[np.asarray(actions[agent]).item() for agent in self.agents]])
-        reward, truncated, metrics = self.core.step(joint)
+        reward, done, metrics = self.core.step(joint)
+        terminated, truncated = self.core.episode_ends(done)
         observations = self._observations()
         info = metrics_info(metrics, 0)
-        done = bool(truncated[0])
         rewards = {agent: float(reward[0]) for agent in self.agents}
-        terminations = dict.fromkeys(self.agents, False)
-        truncations = dict.fromkeys(self.agents, done)
+        terminations = dict.fromkeys(self.agents, bool(terminated[0]))
+        truncations = dict.fromkeys(self.agents, bool(truncated[0]))
         infos = {agent: dict(info) for agent in self.agents}
-        if done:
+        if done[0]:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 

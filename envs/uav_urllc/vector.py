@@ -22,6 +22,7 @@ from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
 from uav_urllc.env import metrics_info
 from uav_urllc.rendering import render_frame
+from uav_urllc.shaping import DistancePotential
 
 
 def _index_obs(obs: dict[str, np.ndarray], index: int) -> dict[str, np.ndarray]:
@@ -34,8 +35,10 @@ class UAVURLLCVecEnv(VecEnv):
     Seeding follows SB3: ``seed(s)`` gives environment i the seed ``s + i`` at the next
     ``reset()``, so that it replays ``gym.make("UAVURLLC-v0").reset(seed=s + i)`` exactly; so
     ``0 <= s`` and ``s + num_envs - 1 < 2**64``, else ``seed`` raises a ``ValueError``.
-    Infos carry the per-slot URLLC metrics, ``TimeLimit.truncated`` and, at episode ends,
-    ``terminal_observation``. Wrap in ``VecMonitor`` (or use :func:`make_uav_vec_env`) for episode statistics.
+    Infos carry the per-slot URLLC metrics and, at episode ends, ``terminal_observation`` and
+    ``TimeLimit.truncated`` (left out with ``time_feature=True``, where the end is terminal, so SB3
+    learners do not bootstrap there). Wrap in ``VecMonitor`` (or use :func:`make_uav_vec_env`) for
+    episode statistics.
 
     :param num_envs: the number of environments B
     :param config: the task parameters; other keyword arguments are config fields
@@ -55,6 +58,11 @@ class UAVURLLCVecEnv(VecEnv):
         super().__init__(
             num_envs, task_spaces.joint_observation_space(self.config), task_spaces.joint_action_space(self.config)
         )
+
+    @property
+    def shaping_potential(self) -> DistancePotential:
+        """The task's potential for shaping a learner's training reward (:mod:`uav_urllc.shaping`)."""
+        return DistancePotential(self.config)
 
     @property
     def max_episode_steps(self) -> int:
@@ -82,13 +90,14 @@ class UAVURLLCVecEnv(VecEnv):
     def step_wait(self):
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
-        reward, truncated, metrics = self.core.step(self._actions)
+        reward, done, metrics = self.core.step(self._actions)
         self._actions = None
         obs = self.core.joint_observation()
         infos: list[dict[str, Any]] = [metrics_info(metrics, i) for i in range(self.num_envs)]
-        done = truncated  # the task never terminates: every episode ends at the time limit
+        _, truncated = self.core.episode_ends(done)  # every episode ends at the time limit: terminal with time_feature
         for i in np.flatnonzero(done):
-            infos[i]["TimeLimit.truncated"] = True
+            if truncated[i]:
+                infos[i]["TimeLimit.truncated"] = True
             infos[i]["terminal_observation"] = _index_obs(obs, i)
         if done.any():
             self.core.reset(done)
@@ -135,7 +144,8 @@ class UAVURLLCVectorEnv(gym.vector.VectorEnv):
     ``gymnasium.make_vec("UAVURLLC-v0", num_envs=B, vectorization_mode="vector_entry_point")``.
 
     Autoreset mode is ``SAME_STEP``: a finished environment is reset within the step, with its last
-    observation and info in ``infos["final_obs"]`` and ``infos["final_info"]``. Infos are dicts of
+    observation and info in ``infos["final_obs"]`` and ``infos["final_info"]``. The end is reported in
+    ``truncated``, or in ``terminated`` with ``time_feature=True``. Infos are dicts of
     arrays (the URLLC metrics of the step, for every environment). ``reset(seed=s)`` gives
     environment i the seed ``s + i`` (so ``s + num_envs - 1 < 2**64``); a list gives one seed per
     environment, each in ``[0, 2**64)``.
@@ -162,21 +172,21 @@ class UAVURLLCVectorEnv(gym.vector.VectorEnv):
         return self.core.joint_observation(), {}
 
     def step(self, actions):
-        reward, truncated, metrics = self.core.step(actions)
+        reward, done, metrics = self.core.step(actions)
         obs = self.core.joint_observation()
-        terminated = np.zeros(self.num_envs, dtype=bool)
+        terminated, truncated = self.core.episode_ends(done)
         infos: dict[str, Any] = {key: metrics[key] for key in METRIC_KEYS}
         infos.update({f"_{key}": np.ones(self.num_envs, dtype=bool) for key in METRIC_KEYS})
-        if truncated.any():
+        if done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_info = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(truncated):
+            for i in np.flatnonzero(done):
                 final_obs[i] = _index_obs(obs, i)
                 final_info[i] = metrics_info(metrics, i)
-            infos.update(final_obs=final_obs, _final_obs=truncated.copy(), final_info=final_info, _final_info=truncated.copy())
-            self.core.reset(truncated)
+            infos.update(final_obs=final_obs, _final_obs=done.copy(), final_info=final_info, _final_info=done.copy())
+            self.core.reset(done)
             obs = self.core.joint_observation()
-        return obs, reward, terminated, truncated.copy(), infos
+        return obs, reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode == "rgb_array":

@@ -22,6 +22,8 @@ class EpisodeBatch(NamedTuple):
     rewards: th.Tensor
     terminated: th.Tensor
     mask: th.Tensor
+    indices: np.ndarray | None = None  #: the episodes' slots in the buffer
+    weights: th.Tensor | None = None  #: ``(B, 1, 1)`` importance-sampling weights (prioritised replay only)
 
 
 class EpisodeReplayBuffer:
@@ -143,9 +145,14 @@ class EpisodeReplayBuffer:
 
     def sample(self, batch_size: int) -> EpisodeBatch:
         """``batch_size`` distinct episodes, uniformly, trimmed to the longest one among them."""
+        self._check_batch(batch_size)
+        return self._batch(np.random.choice(self.n_episodes, batch_size, replace=False))
+
+    def _check_batch(self, batch_size: int) -> None:
         if batch_size > self.n_episodes:
             raise ValueError(f"cannot sample {batch_size} episodes from a buffer holding {self.n_episodes}")
-        index = np.random.choice(self.n_episodes, batch_size, replace=False)
+
+    def _batch(self, index: np.ndarray, weights: np.ndarray | None = None) -> EpisodeBatch:
         steps = int(self.lengths[index].max())
         to_tensor = lambda array: th.as_tensor(array, device=self.device)  # noqa: E731
         mask = (np.arange(steps)[None, :] < self.lengths[index, None]).astype(np.float32)
@@ -155,4 +162,59 @@ class EpisodeReplayBuffer:
             rewards=to_tensor(self.rewards[index, :steps, None]),
             terminated=to_tensor(self.terminated[index, :steps, None]),
             mask=to_tensor(mask[..., None]),
+            indices=index,
+            weights=None if weights is None else to_tensor(weights.astype(np.float32).reshape(-1, 1, 1)),
         )
+
+
+class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
+    """Prioritised replay of whole episodes (Schaul et al. 2016, https://arxiv.org/abs/1511.05952; per
+    episode, as pymarl2 does): episode i is drawn with probability p_i^alpha / sum_j p_j^alpha, and its
+    importance-sampling weight is (n P(i))^-beta, divided by the largest weight of the batch.
+
+    A new episode gets the largest priority seen so far, so that it is replayed at least once soon;
+    :meth:`update_priorities` sets the priorities of sampled episodes (the learner passes the mean
+    absolute TD error of each episode).
+
+    The other parameters are :class:`EpisodeReplayBuffer`'s.
+
+    :param alpha: how much priorities count (0: uniform)
+    :param priority_eps: added to every priority, so that every episode can be drawn
+    """
+
+    def __init__(self, *args, alpha: float = 0.6, priority_eps: float = 1e-3, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
+        self.alpha, self.priority_eps = alpha, priority_eps
+        self.priorities = np.zeros(self.buffer_size, np.float64)
+        self.max_priority = 1.0
+
+    def _store(self, envs: np.ndarray) -> None:
+        slots = (self.pos + np.arange(envs.size)) % self.buffer_size
+        super()._store(envs)
+        self.priorities[slots] = self.max_priority
+
+    def probabilities(self) -> np.ndarray:
+        """The sampling probability of each stored episode."""
+        scaled = self.priorities[: self.n_episodes] ** self.alpha
+        return scaled / scaled.sum()
+
+    def sample(self, batch_size: int, beta: float = 1.0) -> EpisodeBatch:
+        """``batch_size`` distinct episodes drawn by priority, with importance-sampling ``weights``.
+
+        :param beta: the importance-sampling exponent (1 corrects the bias fully)
+        """
+        self._check_batch(batch_size)
+        probabilities = self.probabilities()
+        index = np.random.choice(self.n_episodes, batch_size, replace=False, p=probabilities)
+        weights = (self.n_episodes * probabilities[index]) ** (-beta)
+        return self._batch(index, weights / weights.max())
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Set the priorities of the episodes at ``indices`` (e.g. their mean absolute TD errors)."""
+        priorities = np.asarray(priorities, dtype=np.float64) + self.priority_eps
+        if priorities.shape != np.shape(indices) or not np.all(np.isfinite(priorities)):
+            raise ValueError(f"need one finite priority per index, got {priorities} for {indices}")
+        self.priorities[indices] = priorities
+        self.max_priority = max(self.max_priority, float(priorities.max()))

@@ -1,4 +1,4 @@
-"""Callbacks that an environment declares for the algorithms trained on it.
+"""What an environment declares for the algorithms trained on it: callbacks, and other hooks.
 
 An env (or the envs of a ``VecEnv``) may have an ``episode_metrics_callback`` attribute: a
 zero-argument factory of an SB3 ``BaseCallback`` that logs the task's own metrics from the
@@ -15,12 +15,15 @@ from stable_baselines3.common.vec_env import VecEnv
 HOOK = "episode_metrics_callback"
 
 
+def declared_attribute(env: VecEnv, name: str):
+    """The attribute ``name`` of ``env``'s first environment, or None if it has none."""
+    try:
+        return env.get_attr(name, indices=0)[0]
+    except AttributeError:
+        return None
+
+
 def declared_callbacks(env: VecEnv | None) -> list[BaseCallback]:
     """The callbacks ``env`` declares through its :data:`HOOK` attribute (none if it declares none)."""
-    if env is None:
-        return []
-    try:
-        factory = env.get_attr(HOOK, indices=0)[0]
-    except AttributeError:
-        return []
+    factory = None if env is None else declared_attribute(env, HOOK)
     return [] if factory is None else [factory()]

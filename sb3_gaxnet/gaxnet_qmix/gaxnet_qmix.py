@@ -7,6 +7,7 @@ import json
 import os
 import pathlib
 import zipfile
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -23,8 +24,8 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import LinearSchedule, polyak_update, should_collect_more_steps
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_gaxnet.common.buffers import EpisodeBatch, EpisodeReplayBuffer
-from sb3_gaxnet.common.callbacks import declared_callbacks
+from sb3_gaxnet.common.buffers import EpisodeBatch, EpisodeReplayBuffer, PrioritizedEpisodeReplayBuffer
+from sb3_gaxnet.common.callbacks import declared_attribute, declared_callbacks
 from sb3_gaxnet.common.mixers import MIXERS
 from sb3_gaxnet.common.save_util import atomic_save
 from sb3_gaxnet.common.spaces import JointSpaces
@@ -88,6 +89,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
     :param mixer_kwargs: ``embed_dim`` (32) and ``hypernet_dim`` (64) of the QMIX mixer
     :param td_lambda: lambda of TD(lambda) targets; 0 gives one-step targets
     :param double_q: pick the next action with the online network (double Q-learning)
+    :param shaping_coef: c of potential-based shaping of the *training* reward (Ng, Harada and Russell
+        1999): the targets use r + c (gamma Phi(s') - Phi(s)), with Phi(s') = 0 after a termination;
+        0 (default, the paper's) leaves the reward alone. Logs, evaluations and results always see
+        the env's reward
+    :param shaping_potential: Phi, a function of a batch of joint observations (torch tensors
+        ``(..., *shape)`` per key) to ``(...)``; default: the env's ``shaping_potential`` attribute
+        (the UAV task declares ``-sum_n max(d_n - d_c, 0) / L``)
+    :param prioritized_replay: replay episodes by priority (their mean absolute TD error), with
+        importance-sampling weights (:class:`~sb3_gaxnet.common.buffers.PrioritizedEpisodeReplayBuffer`)
+    :param priority_alpha: alpha of the prioritised replay (0: uniform)
+    :param priority_beta: initial importance-sampling exponent, raised linearly to 1 over the run
     :param stats_window_size: episodes averaged in the ``rollout/`` logs
     :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
     :param policy_kwargs: policy arguments (``hidden_dim``, ``attention_dim``, ``sr_mode``,
@@ -129,6 +141,11 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         mixer_kwargs: dict[str, Any] | None = None,
         td_lambda: float = 0.0,
         double_q: bool = True,
+        shaping_coef: float = 0.0,
+        shaping_potential: Callable[[dict[str, th.Tensor]], th.Tensor] | None = None,
+        prioritized_replay: bool = False,
+        priority_alpha: float = 0.6,
+        priority_beta: float = 0.4,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -148,6 +165,10 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                 "a Gymnasium env or a VecEnv), or load a saved model with load()"
             )
         _check_hyperparameters(gamma, exploration_initial_eps, exploration_final_eps, exploration_fraction, gradient_steps)
+        if shaping_coef < 0:
+            raise ValueError(f"shaping_coef must be >= 0, got {shaping_coef}")
+        if not 0.0 <= priority_beta <= 1.0:
+            raise ValueError(f"priority_beta must be in [0, 1], got {priority_beta}")
         if not 0.0 <= td_lambda <= 1.0:
             raise ValueError(f"td_lambda must be in [0, 1], got {td_lambda}")
         if not 0.0 < tau <= 1.0:
@@ -186,6 +207,11 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.mixer_kwargs = mixer_kwargs or {}
         self.td_lambda = td_lambda
         self.double_q = double_q
+        self.shaping_coef = shaping_coef
+        self.shaping_potential = shaping_potential
+        self.prioritized_replay = prioritized_replay
+        self.priority_alpha = priority_alpha
+        self.priority_beta = priority_beta
         self.exploration_rate = exploration_initial_eps
         self.max_episode_steps: int | None = None
         self._last_target_update = 0
@@ -251,13 +277,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         )
 
     def _make_replay_buffer(self) -> EpisodeReplayBuffer:
-        return EpisodeReplayBuffer(
+        prioritized = getattr(self, "prioritized_replay", False)
+        buffer_class = PrioritizedEpisodeReplayBuffer if prioritized else EpisodeReplayBuffer
+        extra = {"alpha": self.priority_alpha} if prioritized else {}
+        return buffer_class(
             self.buffer_size,
             self.observation_space,  # type: ignore[arg-type]
             self.action_space,  # type: ignore[arg-type]
             max_episode_steps=self.max_episode_steps,  # type: ignore[arg-type]
             n_envs=self.n_envs,
             device=self.device,
+            **extra,
         )
 
     def _create_aliases(self) -> None:
@@ -423,8 +453,10 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "grad_norm": [],
         }
         for _ in range(gradient_steps):
-            batch = self.replay_buffer.sample(batch_size)
-            loss, step_stats = self._loss(batch)
+            batch = self._sample(batch_size)
+            loss, step_stats, priorities = self._loss(batch)
+            if isinstance(self.replay_buffer, PrioritizedEpisodeReplayBuffer):
+                self.replay_buffer.update_priorities(batch.indices, priorities)
             self.policy.optimizer.zero_grad()
             loss.backward()
             parameters = [*self.q_net.parameters(), *self.mixer_net.parameters()]
@@ -448,9 +480,19 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             polyak_update(self.mixer_net.parameters(), self.mixer_net_target.parameters(), self.tau)
             self._last_target_update = self._episode_num
 
-    def _loss(self, batch: EpisodeBatch) -> tuple[th.Tensor, dict[str, float]]:
-        """Masked mean squared TD error of the mixed value over a batch of episodes
-        (``docs/algorithm.rst``, section Learning rule)."""
+    def _sample(self, batch_size: int) -> EpisodeBatch:
+        if isinstance(self.replay_buffer, PrioritizedEpisodeReplayBuffer):
+            # beta rises linearly from priority_beta to 1 over the run
+            beta = self.priority_beta + (1.0 - self.priority_beta) * (1.0 - self._current_progress_remaining)
+            return self.replay_buffer.sample(batch_size, beta)
+        return self.replay_buffer.sample(batch_size)
+
+    def _loss(self, batch: EpisodeBatch) -> tuple[th.Tensor, dict[str, float], np.ndarray]:
+        """Masked mean squared TD error of the mixed value over a batch of episodes, weighted per episode
+        with prioritised replay (``docs/algorithm.rst``, section Learning rule).
+
+        :return: the loss, its statistics, and each episode's mean absolute TD error (its new priority)
+        """
         obs, actions = batch.observations, batch.actions
         q = self.q_net.unroll(obs, actions)  # (B, T+1, N, A)
         q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
@@ -461,28 +503,52 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                 chooser = chooser.masked_fill(obs["action_mask"][:, 1:] <= 0, -th.inf)
             next_q = target_q.gather(-1, chooser.argmax(dim=-1, keepdim=True)).squeeze(-1)  # (B, T, N)
             next_value = self.mixer_net_target(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
-            targets = self._td_targets(batch, next_value)
+            targets = self._td_targets(batch, next_value, self._training_rewards(batch))
         q_tot = self.mixer_net(q_taken, obs["state"][:, :-1])
         mask = batch.mask.expand_as(q_tot)
         td_error = (q_tot - targets) * mask
-        loss = (td_error**2).sum() / mask.sum()
+        squared = td_error**2 if batch.weights is None else batch.weights * td_error**2
+        loss = squared.sum() / mask.sum()
+        priorities = (td_error.abs().sum(dim=(1, 2)) / mask.sum(dim=(1, 2)).clamp(min=1)).detach().cpu().numpy()
         n_real = mask.sum().item()
         stats = {
             "q_taken_mean": float((q_tot * mask).sum().item() / n_real),
             "target_mean": float((targets * mask).sum().item() / n_real),
             "td_error_abs": float(td_error.abs().sum().item() / n_real),
         }
-        return loss, stats
+        return loss, stats, priorities
 
-    def _td_targets(self, batch: EpisodeBatch, next_value: th.Tensor) -> th.Tensor:
+    def _training_rewards(self, batch: EpisodeBatch) -> th.Tensor:
+        """The rewards the targets use: the env's, plus c (gamma Phi(s') - Phi(s)) with shaping (Phi(s') = 0 after
+        a termination; padding steps are masked out of the loss)."""
+        if self.shaping_coef == 0.0:
+            return batch.rewards
+        potential = self._potential()(batch.observations).unsqueeze(-1)  # (B, T+1, 1)
+        shaping = self.gamma * (1.0 - batch.terminated) * potential[:, 1:] - potential[:, :-1]
+        return batch.rewards + self.shaping_coef * shaping
+
+    def _potential(self) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
+        if self.shaping_potential is not None:
+            return self.shaping_potential
+        declared = None if self.env is None else declared_attribute(self.env, "shaping_potential")
+        if declared is None:
+            raise ValueError(
+                "shaping_coef > 0 needs a potential: pass shaping_potential=..., or use an env that declares one "
+                "(a shaping_potential attribute)"
+            )
+        return declared
+
+    def _td_targets(self, batch: EpisodeBatch, next_value: th.Tensor, rewards: th.Tensor | None = None) -> th.Tensor:
         """y_t = r_t + gamma (1 - terminated_t) [(1 - lambda) V'(t+1) + lambda y_{t+1}], with y_T = V'(T).
 
         ``next_value[:, t]`` is the target mixer's value of the observation after step t; with
         lambda = 0 these are one-step targets. A time-limit end is not terminal: it bootstraps.
+        ``rewards`` default to the batch's.
         """
+        rewards = batch.rewards if rewards is None else rewards
         not_done = 1.0 - batch.terminated
         if self.td_lambda == 0.0:
-            return batch.rewards + self.gamma * not_done * next_value
+            return rewards + self.gamma * not_done * next_value
         steps = next_value.shape[1]
         targets = th.zeros_like(next_value)
         running = next_value[:, -1]
@@ -490,7 +556,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             # at the last real step of an episode (the next step is padding) the blend is V'(t+1)
             continues = batch.mask[:, t + 1] if t + 1 < steps else th.zeros_like(batch.mask[:, t])
             blend = next_value[:, t] + self.td_lambda * continues * (running - next_value[:, t])
-            running = batch.rewards[:, t] + self.gamma * not_done[:, t] * blend
+            running = rewards[:, t] + self.gamma * not_done[:, t] * blend
             targets[:, t] = running
         return targets
 

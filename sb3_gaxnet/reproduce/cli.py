@@ -20,7 +20,7 @@ import threading
 import time
 from pathlib import Path
 
-from sb3_gaxnet.reproduce.runs import LEARNERS, SMOKE_OVERRIDES, VARIANTS, RunSpec, check_done, run_one
+from sb3_gaxnet.reproduce.runs import HPARAMS, LEARNERS, SMOKE_OVERRIDES, VARIANTS, RunSpec, check_done, run_one
 
 DEFAULT_OUT = "benchmark_runs"
 SMOKE_OUT = "benchmark_runs_smoke"
@@ -40,10 +40,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--hparams",
         nargs="+",
         default=["paper"],
-        choices=["paper", "fast"],
-        help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned, batched)",
+        choices=list(HPARAMS),
+        help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned by hand on seed 0); "
+        "tuned: <algo>_tuned.yml (the recommended configurations, tuned on seeds 0 to 2)",
     )
-    parser.add_argument("--seeds", type=int, default=5, help="seeds 0 .. n-1")
+    parser.add_argument("--seeds", type=int, default=5, help="how many seeds: first-seed .. first-seed + n - 1")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (10 for the held-out seeds 10 to 14)")
     parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
     parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
     parser.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation during training")
@@ -58,6 +60,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.seeds, args.episodes, args.eval_every, args.eval_episodes, args.final_episodes = 2, 20, 10, 4, 4
     if args.out is None:
         args.out = SMOKE_OUT if args.smoke else DEFAULT_OUT
+    if args.first_seed < 0:
+        parser.error(f"--first-seed must be >= 0, got {args.first_seed}")
     for name in ("seeds", "episodes", "eval_every", "eval_episodes", "final_episodes", "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
@@ -81,7 +85,7 @@ def specs_of(args: argparse.Namespace) -> list[RunSpec]:
         )
         for variant in args.variants
         for hparams in args.hparams
-        for seed in range(args.seeds)
+        for seed in range(args.first_seed, args.first_seed + args.seeds)
         for learner in args.learners
     ]
 

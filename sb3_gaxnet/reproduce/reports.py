@@ -40,6 +40,8 @@ TABLE_COLUMNS = [
     ("learner", "learner", "{}"),
     ("seeds", "seeds", "{}"),
     ("return", "final return", "{:.1f}"),
+    ("best_eval", "best evaluation", "{:.1f}"),
+    ("last5_eval", "mean of last 5 evaluations", "{:.1f}"),
     ("collisions", "collisions / episode", "{:.2f}"),
     ("in_range", "slots in range", "{:.2f}"),
     ("latency_us", "mean latency [us]", "{:.0f}"),
@@ -145,7 +147,7 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         raise ValueError(f"aggregate one variant at a time, got {sorted(variants)}")
     config = UAVURLLCConfig(**env_kwargs(variants.pop()))
     root.mkdir(parents=True, exist_ok=True)
-    rows, curves, finals, references = [], {}, {}, {}
+    rows, seeds, curves, finals, references = [], [], {}, {}, {}
     for learner in dict.fromkeys(spec.learner for spec in specs):
         runs = [spec.path for spec in specs if spec.learner == learner and (spec.path / "summary.json").exists()]
         if not runs:
@@ -155,7 +157,19 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         row: dict[str, Any] = {"learner": label, "seeds": len(summaries)}
         for key, name in SUMMARY_COLUMNS.items():
             row[name] = bootstrap_ci([summary.get(key, float("nan")) for summary in summaries])
+        curve_stats = [_curve_summary(run) for run in runs]
+        row["best_eval"] = bootstrap_ci([best for best, _ in curve_stats])
+        row["last5_eval"] = bootstrap_ci([last for _, last in curve_stats])
         rows.append(row)
+        seeds.extend(
+            {
+                "learner": label,
+                "seed": summary["seed"],
+                "return": summary["return_mean"],
+                "collisions": summary["collisions_per_episode"],
+            }
+            for summary in summaries
+        )
         if learner in REFERENCES:
             references[label] = row["return"][0]
         loaded = [np.load(run / "evaluations.npz") for run in runs if (run / "evaluations.npz").exists()]
@@ -167,12 +181,23 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
     table = results_table(rows, TABLE_COLUMNS)
     (root / "results.md").write_text(table + "\n")
     write_csv(rows, root / "results.csv")
+    write_csv(seeds, root / "seeds.csv")
     _draw(root / "figures", curves, references, finals)
     comparison = paper_comparison({row["learner"]: row for row in rows}, curves)
     if comparison:
         (root / "paper_comparison.md").write_text(comparison + "\n")
         table += "\n\n" + comparison
     return table
+
+
+def _curve_summary(run: Path) -> tuple[float, float]:
+    """The best and the mean of the last 5 greedy evaluations during training (NaN without evaluations)."""
+    path = run / "evaluations.npz"
+    if not path.exists():
+        return float("nan"), float("nan")
+    with np.load(path) as data:
+        means = data["returns"].mean(axis=1)
+    return float(means.max()), float(means[-5:].mean())
 
 
 def _draw(folder: Path, curves, references, finals) -> None:

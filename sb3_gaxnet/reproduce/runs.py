@@ -61,6 +61,9 @@ SMOKE_OVERRIDES = {
     "qmix": (("batch_size", 4), ("buffer_size", 50)),
     "ps_ppo": (("n_steps", 20), ("batch_size", 64)),
 }
+#: ``--hparams`` -> suffix of the Zoo file: ``paper`` (Table I), ``fast`` (tuned by hand on seed 0),
+#: ``tuned`` (the recommended configurations, tuned by ``python -m sb3_gaxnet.tune`` on seeds 0 to 2).
+HPARAMS = {"paper": "", "fast": "_fast", "tuned": "_tuned"}
 EVAL_SEED = 10_000  # evaluation episodes are seeded apart from every training seed
 FINAL_SEED = 20_000
 
@@ -77,7 +80,7 @@ class RunSpec:
     eval_episodes: int
     final_episodes: int
     out: str
-    hparams: str = "paper"  # which Zoo files: ``<algo>.yml`` (paper) or ``<algo>_fast.yml`` (tuned)
+    hparams: str = "paper"  # which Zoo files: see HPARAMS
     overrides: tuple[tuple[str, Any], ...] = ()  # hyperparameters replacing the Zoo file's (``--smoke``)
 
     @property
@@ -95,13 +98,20 @@ class RunSpec:
         if self.learner in REFERENCES:
             return {}
         zoo_file, policy = TRAINED[self.learner]
-        if self.hparams == "fast" and self.learner != "ps_ppo":
-            zoo_file += "_fast"
+        if self.hparams != "paper":
+            if self.learner == "ps_ppo":
+                raise ValueError(f"PS-PPO has only the paper's settings (zoo_configs/ppo.yml), not --hparams {self.hparams}")
+            zoo_file += HPARAMS[self.hparams]
         params = {**load_hyperparams(zoo_file, self.env_id), **dict(self.overrides)}
         params.pop("n_timesteps", None)
         if policy is not None:
             params["policy"] = policy
         return params
+
+    def config(self) -> UAVURLLCConfig:
+        """The task of the run: the variant's, with the env options of its hyperparameters (``env_kwargs``)."""
+        options = self.hyperparams().get("env_kwargs") or {}
+        return UAVURLLCConfig(**{**env_kwargs(self.variant), **options})
 
     def identity(self) -> dict[str, Any]:
         """Everything that determines the run's result, as JSON values (the output folder is not part of it).
@@ -179,7 +189,8 @@ def _save_result(path: Path, result, extra: dict[str, Any]) -> dict[str, Any]:
 def _command(spec: RunSpec) -> str:
     """The command that (re)runs ``spec`` alone (with the other seeds below it)."""
     arguments = ["--learners", spec.learner, "--variants", spec.variant, "--hparams", spec.hparams]
-    arguments += ["--seeds", str(spec.seed + 1), "--episodes", str(spec.episodes), "--eval-every", str(spec.eval_every)]
+    arguments += ["--first-seed", str(spec.seed), "--seeds", "1", "--episodes", str(spec.episodes)]
+    arguments += ["--eval-every", str(spec.eval_every)]
     arguments += ["--eval-episodes", str(spec.eval_episodes), "--final-episodes", str(spec.final_episodes)]
     arguments += ["--out", spec.out]
     return "python -m sb3_gaxnet.reproduce " + " ".join(shlex.quote(a) for a in arguments)
@@ -195,7 +206,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     path = spec.path
     (path / "summary.json").unlink(missing_ok=True)  # a rerun (--force) is unfinished until it ends
     path.mkdir(parents=True, exist_ok=True)
-    config = UAVURLLCConfig(**env_kwargs(spec.variant))
+    config = spec.config()
     start = time.time()
     identity = spec.identity()
     (path / "command.txt").write_text(_command(spec) + "\n")
@@ -250,8 +261,9 @@ def _build(spec: RunSpec, config: UAVURLLCConfig):
     """The model and a function making its joint-env actor."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    params = spec.hyperparams()
-    n_envs = params.pop("n_envs", 1)
+    from sb3_gaxnet.zoo import constructor_arguments
+
+    params, n_envs, _ = constructor_arguments(spec.hyperparams())  # the env options are in ``config``
     monitor = str(spec.path / "monitor.csv")
     if spec.learner == "ps_ppo":
         from stable_baselines3 import PPO

@@ -1,0 +1,48 @@
+"""The seed-robust tuner: a study end to end, and worker processes sharing one study through its storage."""
+
+import json
+
+import optuna
+import pytest
+
+from sb3_gaxnet import tune
+
+TINY = ["--episodes", "20", "--eval-every", "10", "--eval-episodes", "2", "--final-episodes", "2"]
+
+
+def _finished(study) -> list[int]:
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return sorted(trial.number for trial in study.get_trials(states=states))
+
+
+def test_a_two_trial_two_seed_study_end_to_end(tmp_path, capsys):
+    tune.main(["--learner", "qmix", "--trials", "2", "--seeds", "2", "--workers", "1", "--out", str(tmp_path), *TINY])
+    folder = tmp_path / "qmix"
+    for name in ("study.journal", "top10.md", "trials.csv", "history.png", "best.json"):
+        assert (folder / name).exists(), name
+    best = json.loads((folder / "best.json").read_text())
+    assert len(best["seed_returns"]) == 2
+    assert best["params"] in (tune.HAND_TUNED, tune.TIME_AWARE)  # the two enqueued configurations ran first
+    table = (folder / "top10.md").read_text()
+    assert table.count("\n| ") == 4  # header, separator and two trials
+    capsys.readouterr()
+    tune.main(["--learner", "qmix", "--trials", "2", "--seeds", "2", "--workers", "1", "--out", str(tmp_path), *TINY])
+    assert "2 trials done, 0 to run" in capsys.readouterr().out  # a finished study is resumed, not redone
+
+
+@pytest.mark.parametrize("kind", ["journal", "sqlite"])
+def test_two_workers_share_one_study_without_losing_or_duplicating_a_trial(tmp_path, kind):
+    storage = str(tmp_path / "study.journal") if kind == "journal" else f"sqlite:///{tmp_path / 'study.db'}"
+    common = ["--learner", "qmix", "--seeds", "1", "--storage", storage, "--out", str(tmp_path), "--no-enqueue", *TINY]
+    tune.main([*common, "--trials", "4", "--workers", "2"])
+    args = tune.parse_args(common)
+    assert _finished(tune.open_study(args)) == [0, 1, 2, 3]
+    tune.main([*common, "--trials", "5", "--workers", "2"])  # resume: exactly the one missing trial
+    assert _finished(tune.open_study(args)) == [0, 1, 2, 3, 4]
+
+
+def test_the_search_space_gives_constructor_arguments():
+    params = tune.sample_hyperparams(optuna.trial.FixedTrial({**tune.HAND_TUNED, "lr_decay": True}))
+    assert params["gradient_steps"] == 4 and params["n_envs"] == 8 and params["learning_rate"] == "lin_0.002"
+    assert params["env_kwargs"] == {"time_feature": False} and params["tau"] == 1.0
+    assert tune.sample_hyperparams(optuna.trial.FixedTrial(tune.TIME_AWARE))["gamma"] == 1.0
