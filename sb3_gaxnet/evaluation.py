@@ -59,6 +59,14 @@ class EvaluationResult:
         served = self.n_in_range > 0
         return np.where(served.any(axis=1), served.argmax(axis=1), served.shape[1])
 
+    @property
+    def agent_arrival(self) -> np.ndarray:
+        """(E, N) index of the first slot after which UAV n is within the URLLC range d_c (T if never):
+        where each UAV's approach ends, the number to compare with the greedy chase's."""
+        distance = np.linalg.norm(self.positions[:, 1:] - self.target[:, 1:, None, :], axis=-1)  # (E, T, N)
+        inside = distance < self.config.urllc_range
+        return np.where(inside.any(axis=1), inside.argmax(axis=1), inside.shape[1])
+
     def after_arrival(self) -> np.ndarray:
         """(E, T) mask of the slots from the first arrival on."""
         slots = np.arange(self.n_in_range.shape[1])
@@ -85,6 +93,8 @@ class EvaluationResult:
             "collisions_per_episode": float(self.collisions.sum(axis=1).mean()),
             "time_in_range_frac": float((self.n_in_range > 0).mean()),
             "first_arrival_slot": float(self.first_arrival.mean()),
+            "agent_arrival_slot": float(self.agent_arrival.mean()),
+            "agent_arrival_slot_last": float(self.agent_arrival.max(axis=1).mean()),
             "latency_ok_frac": float(self.latency_ok.mean()),
             "reliability_ok_frac": float(self.reliability_ok.mean()),
             "reliability_ok_frac_after_arrival": float(self.reliability_ok[after].mean()) if after.any() else float("nan"),

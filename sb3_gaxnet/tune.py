@@ -295,7 +295,44 @@ def write_report(args: argparse.Namespace) -> Path:
         params = sample_hyperparams(optuna.trial.FixedTrial(best.params))  # the constructor arguments it stands for
         data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
+        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params))
     return folder
+
+
+#: Zoo file of each learner's algorithm, and the network sizes the studies keep fixed.
+ZOO_ALGOS = {"gaxnet": "gaxnet_qmix", "attention": "gaxnet_qmix", "qmix": "qmix"}
+FIXED_POLICY_KWARGS = {
+    "gaxnet": {"hidden_dim": 64, "attention_dim": 32, "sr_mode": "vector"},
+    "attention": {"hidden_dim": 64, "attention_dim": 32},
+    "qmix": {"hidden_dim": 64, "last_action": True},
+}
+
+
+def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], episodes: int = 5000) -> str:
+    """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes."""
+    import yaml
+
+    params = dict(params)
+    policy_kwargs = {**FIXED_POLICY_KWARGS[args.learner], **params.pop("policy_kwargs")}
+    entry = {
+        "n_timesteps": float(episodes * 20),
+        "policy": LEARNERS[args.learner],
+        "n_envs": params.pop("n_envs"),
+        "buffer_size": 5000,
+        "learning_starts": 0,
+        "train_freq": [1, "episode"],
+        "max_grad_norm": 10,
+        "mixer": "qmix",
+        **params,
+        "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
+    }
+    header = (
+        f"# {ZOO_ALGOS[args.learner]}: TUNED on seeds {', '.join(map(str, range(args.seeds)))} by the Optuna study "
+        f"'{args.study_name or args.learner}' (trial {number}; {args.episodes} episodes per seed and trial), reported\n"
+        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --report.\n"
+    )
+    body = yaml.safe_dump({"UAVURLLC-v0": entry}, sort_keys=False)
+    return header + body
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -123,3 +123,13 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     assert summary["wall_time_s"] > 0 and "sr_asymmetry_mse" in summary
     again = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env)
     assert again.returncode == 0 and "12 runs, 12 already done, 0 to do" in again.stdout
+
+
+def test_agent_arrival_slots_agree_with_the_served_slots():
+    result = evaluate(GreedyChasePolicy(), n_episodes=5, seed=0)
+    arrival = result.agent_arrival
+    assert arrival.shape == (5, 4)
+    np.testing.assert_array_equal(arrival.min(axis=1), result.first_arrival)  # the first UAV in range serves first
+    summary = result.summary()
+    assert 10 < summary["agent_arrival_slot"] <= summary["agent_arrival_slot_last"] < 20
+    assert (evaluate(RandomPolicy(0), n_episodes=2, seed=0).agent_arrival == 20).mean() > 0.5

@@ -18,7 +18,7 @@ def _finished(study) -> list[int]:
 def test_a_two_trial_two_seed_study_end_to_end(tmp_path, capsys):
     tune.main(["--learner", "qmix", "--trials", "2", "--seeds", "2", "--workers", "1", "--out", str(tmp_path), *TINY])
     folder = tmp_path / "qmix"
-    for name in ("study.journal", "top10.md", "trials.csv", "history.png", "best.json"):
+    for name in ("study.journal", "top10.md", "trials.csv", "history.png", "best.json", "zoo.yml"):
         assert (folder / name).exists(), name
     best = json.loads((folder / "best.json").read_text())
     assert len(best["seed_returns"]) == 2

@@ -13,12 +13,13 @@ from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env, uav_urllc_v0
 
 
 def test_wrapper_on_the_uav_pettingzoo_face():
-    env = PettingZooJointEnv(uav_urllc_v0.parallel_env())
+    env = PettingZooJointEnv(uav_urllc_v0.parallel_env(), share_observations=True, reward="mean")
     check_env(env, skip_render_check=True)
     assert env.max_episode_steps == 20
-    obs, _ = env.reset(seed=3)
+    obs, info = env.reset(seed=3)
     reference = uav_urllc_v0.parallel_env()
-    ref_obs, _ = reference.reset(seed=3)
+    ref_obs, ref_infos = reference.reset(seed=3)
+    assert info == {**ref_infos["uav_0"], "agents": ref_infos}
     for i, agent in enumerate(reference.possible_agents):
         np.testing.assert_array_equal(obs["own"][i], ref_obs[agent])
     np.testing.assert_array_equal(obs["others"][0, 1], ref_obs["uav_2"])  # agent 0's 2nd other agent
@@ -26,11 +27,13 @@ def test_wrapper_on_the_uav_pettingzoo_face():
     action = np.array([4, 5, 6, 7])
     _, reward, terminated, truncated, info = env.step(action)
     _, ref_rewards, _, _, ref_infos = reference.step({agent: int(a) for agent, a in zip(reference.possible_agents, action)})
-    assert reward == ref_rewards["uav_0"] and not terminated and not truncated and info == ref_infos["uav_0"]
+    assert reward == ref_rewards["uav_0"] and not terminated and not truncated
+    assert info == {**ref_infos["uav_0"], "agents": ref_infos}  # every agent's info, the first agent's at top level
 
 
-def test_gaxnet_qmix_trains_on_the_wrapped_uav_env():
-    model = GAXNetQMIX(PettingZooJointEnv(uav_urllc_v0.parallel_env()), batch_size=4, buffer_size=20, seed=0)
+@pytest.mark.parametrize("wrapper_kwargs", [{}, {"share_observations": True}])
+def test_gaxnet_qmix_trains_on_the_wrapped_uav_env(wrapper_kwargs):
+    model = GAXNetQMIX(PettingZooJointEnv(uav_urllc_v0.parallel_env(), **wrapper_kwargs), batch_size=4, buffer_size=20, seed=0)
     model.learn(200)
     assert model._n_updates > 0
 
@@ -66,7 +69,7 @@ def test_learns_the_small_cooperative_env(policy):
     VDN solves it on every seed tried (0, 1, 2); QMIX and independent learners often settle on two
     agents alike within this budget (a known weakness of monotonic mixing on such games).
     """
-    env = PettingZooJointEnv(DistinctChoiceEnv())
+    env = PettingZooJointEnv(DistinctChoiceEnv(), share_observations=True, reward="mean")  # the layout it was tuned on
     model = GAXNetQMIX(
         policy,
         env,
