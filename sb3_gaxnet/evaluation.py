@@ -60,12 +60,23 @@ class EvaluationResult:
         return np.where(served.any(axis=1), served.argmax(axis=1), served.shape[1])
 
     @property
+    def agent_in_range(self) -> np.ndarray:
+        """(E, T, N) whether UAV n is within the URLLC range d_c of the user after slot t."""
+        distance = np.linalg.norm(self.positions[:, 1:] - self.target[:, 1:, None, :], axis=-1)
+        return distance < self.config.urllc_range
+
+    @property
     def agent_arrival(self) -> np.ndarray:
         """(E, N) index of the first slot after which UAV n is within the URLLC range d_c (T if never):
         where each UAV's approach ends, the number to compare with the greedy chase's."""
-        distance = np.linalg.norm(self.positions[:, 1:] - self.target[:, 1:, None, :], axis=-1)  # (E, T, N)
-        inside = distance < self.config.urllc_range
+        inside = self.agent_in_range
         return np.where(inside.any(axis=1), inside.argmax(axis=1), inside.shape[1])
+
+    def _slots_out_after_arrival(self) -> np.ndarray:
+        """(E, N) slots in which UAV n is out of range after its arrival (it lost the user again)."""
+        inside = self.agent_in_range
+        after = np.arange(inside.shape[1])[None, :, None] >= self.agent_arrival[:, None, :]
+        return (after & ~inside).sum(axis=1)
 
     def after_arrival(self) -> np.ndarray:
         """(E, T) mask of the slots from the first arrival on."""
@@ -95,6 +106,7 @@ class EvaluationResult:
             "first_arrival_slot": float(self.first_arrival.mean()),
             "agent_arrival_slot": float(self.agent_arrival.mean()),
             "agent_arrival_slot_last": float(self.agent_arrival.max(axis=1).mean()),
+            "agent_slots_out_after_arrival": float(self._slots_out_after_arrival().mean()),
             "latency_ok_frac": float(self.latency_ok.mean()),
             "reliability_ok_frac": float(self.reliability_ok.mean()),
             "reliability_ok_frac_after_arrival": float(self.reliability_ok[after].mean()) if after.any() else float("nan"),

@@ -133,3 +133,5 @@ def test_agent_arrival_slots_agree_with_the_served_slots():
     summary = result.summary()
     assert 10 < summary["agent_arrival_slot"] <= summary["agent_arrival_slot_last"] < 20
     assert (evaluate(RandomPolicy(0), n_episodes=2, seed=0).agent_arrival == 20).mean() > 0.5
+    np.testing.assert_array_equal(result.agent_in_range.any(axis=-1), result.n_in_range > 0)
+    assert summary["agent_slots_out_after_arrival"] < 0.5  # the greedy chase keeps the user once it has it

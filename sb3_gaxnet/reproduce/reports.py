@@ -30,6 +30,7 @@ SUMMARY_COLUMNS = {
     "time_in_range_frac": "in_range",
     "agent_arrival_slot": "arrival",
     "agent_arrival_slot_last": "last_arrival",
+    "agent_slots_out_after_arrival": "out_after_arrival",
     "latency_mean_capped_us": "latency_us",
     "latency_mean_capped_us_after_arrival": "latency_after_arrival_us",
     "reliability_ok_frac": "reliability",
@@ -48,6 +49,7 @@ TABLE_COLUMNS = [
     ("in_range", "slots in range", "{:.2f}"),
     ("arrival", "UAV arrival slot", "{:.1f}"),
     ("last_arrival", "last UAV's arrival slot", "{:.1f}"),
+    ("out_after_arrival", "slots out of range after arrival / UAV", "{:.2f}"),
     ("latency_us", "mean latency [us]", "{:.0f}"),
     ("latency_after_arrival_us", "latency after arrival [us]", "{:.1f}"),
     ("reliability", "slots at 1e-7", "{:.2f}"),
@@ -156,7 +158,7 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         runs = [spec.path for spec in specs if spec.learner == learner and (spec.path / "summary.json").exists()]
         if not runs:
             continue
-        summaries = [json.loads((run / "summary.json").read_text()) for run in runs]
+        summaries = [_summary(run, config) for run in runs]
         label = LABELS[learner]
         row: dict[str, Any] = {"learner": label, "seeds": len(summaries)}
         for key, name in SUMMARY_COLUMNS.items():
@@ -192,6 +194,19 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         (root / "paper_comparison.md").write_text(comparison + "\n")
         table += "\n\n" + comparison
     return table
+
+
+def _summary(run: Path, config: UAVURLLCConfig) -> dict[str, Any]:
+    """A run's stored summary, completed with the measures its final evaluation gives that the summary lacks
+    (measures added after the run was made)."""
+    from sb3_gaxnet.evaluation import EvaluationResult
+
+    stored = json.loads((run / "summary.json").read_text())
+    if not (run / "final.npz").exists():
+        return stored
+    with np.load(run / "final.npz") as data:
+        result = EvaluationResult(config=config, **{key: data[key] for key in data.files})
+    return {**result.summary(), **stored}
 
 
 def _curve_summary(run: Path) -> tuple[float, float]:
