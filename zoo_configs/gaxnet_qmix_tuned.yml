@@ -1,5 +1,8 @@
 # gaxnet_qmix: TUNED on seeds 0, 1, 2 by the Optuna study 'gaxnet' (trial 1; 2000 episodes per seed and trial), reported
 # on held-out seeds. Written by python -m sb3_gaxnet.tune --learner gaxnet --report.
+# Trial 1 was the study's best when the held-out runs (seeds 10 to 14: 24.4 [23.6, 24.7]) started; the
+# study's later trial 4 scored 21.43 against 21.34 on the tuning seeds and is not benchmarked
+# (docs/results/tuning/gaxnet/zoo.yml holds it).
 UAVURLLC-v0:
   n_timesteps: 100000.0
   policy: GAXNetPolicy
