@@ -9,11 +9,10 @@ import numpy as np
 from gymnasium import spaces
 
 from uav_urllc import spaces as task_spaces
-from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
+from uav_urllc.hooks import LearnerHooks
 from uav_urllc.rendering import render_frame
-from uav_urllc.shaping import DistancePotential
 
 
 def metrics_info(metrics: dict[str, np.ndarray], index: int) -> dict[str, Any]:
@@ -21,7 +20,7 @@ def metrics_info(metrics: dict[str, np.ndarray], index: int) -> dict[str, Any]:
     return {key: metrics[key][index].item() for key in METRIC_KEYS}
 
 
-class _CoreEnv(gym.Env):
+class _CoreEnv(LearnerHooks, gym.Env):
     """A Gymnasium env over a one-environment :class:`UAVURLLCCore`.
 
     Seeding follows Gymnasium: ``reset(seed=s)`` restarts the task's random stream from ``s``
@@ -30,8 +29,6 @@ class _CoreEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
-    #: The task's training metrics, for the algorithms that ask an env for its callbacks (GAXNetQMIX).
-    episode_metrics_callback = URLLCMetricsCallback
 
     def __init__(self, render_mode: str | None = None, config: UAVURLLCConfig | None = None, **config_kwargs) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -40,15 +37,6 @@ class _CoreEnv(gym.Env):
         self.config = task_spaces.make_config(config, config_kwargs)
         self.core = UAVURLLCCore(self.config, num_envs=1)
         self._seeded = False
-
-    @property
-    def shaping_potential(self) -> DistancePotential:
-        """The task's potential for shaping a learner's training reward (:mod:`uav_urllc.shaping`)."""
-        return DistancePotential(self.config)
-
-    @property
-    def max_episode_steps(self) -> int:
-        return self.config.episode_length
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:

@@ -17,19 +17,18 @@ from gymnasium.vector.utils import batch_space
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from uav_urllc import spaces as task_spaces
-from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import METRIC_KEYS, UAVURLLCCore, validate_seed
 from uav_urllc.env import metrics_info
+from uav_urllc.hooks import LearnerHooks
 from uav_urllc.rendering import render_frame
-from uav_urllc.shaping import DistancePotential
 
 
 def _index_obs(obs: dict[str, np.ndarray], index: int) -> dict[str, np.ndarray]:
     return {key: value[index] for key, value in obs.items()}
 
 
-class UAVURLLCVecEnv(VecEnv):
+class UAVURLLCVecEnv(LearnerHooks, VecEnv):
     """SB3 ``VecEnv`` of ``UAVURLLC-v0``: ``num_envs`` environments stepped together by one core.
 
     Seeding follows SB3: ``seed(s)`` gives environment i the seed ``s + i`` at the next
@@ -45,9 +44,6 @@ class UAVURLLCVecEnv(VecEnv):
     :param render_mode: ``"rgb_array"`` or ``None``
     """
 
-    #: The task's training metrics, for the algorithms that ask an env for its callbacks (GAXNetQMIX).
-    episode_metrics_callback = URLLCMetricsCallback
-
     def __init__(
         self, num_envs: int = 1, config: UAVURLLCConfig | None = None, render_mode: str | None = None, **config_kwargs
     ) -> None:
@@ -58,15 +54,6 @@ class UAVURLLCVecEnv(VecEnv):
         super().__init__(
             num_envs, task_spaces.joint_observation_space(self.config), task_spaces.joint_action_space(self.config)
         )
-
-    @property
-    def shaping_potential(self) -> DistancePotential:
-        """The task's potential for shaping a learner's training reward (:mod:`uav_urllc.shaping`)."""
-        return DistancePotential(self.config)
-
-    @property
-    def max_episode_steps(self) -> int:
-        return self.config.episode_length
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Store the seeds of the next :meth:`reset`: environment i gets ``seed + i`` (``None``: SB3 draws one).
