@@ -28,10 +28,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-#: Learner name -> policy; all are trained by GAXNetQMIX.
-LEARNERS = {"gaxnet": "GAXNetPolicy", "attention": "AttentionPolicy", "qmix": "RNNPolicy"}
-EVAL_SEED = 10_000  # evaluation episodes during a trial (as the benchmark's)
-FINAL_SEED = 20_000
+from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, TRAINED
+
+#: Learner name -> (Zoo file, policy) of the learners GAXNetQMIX trains (the benchmark's table).
+LEARNERS = {name: learner for name, learner in TRAINED.items() if learner[1] is not None}
 DEFAULT_OUT = "docs/results/tuning"
 #: Target-network updates: a hard copy every k episodes, or Polyak averaging after every rollout.
 TARGET_UPDATES = {
@@ -149,14 +149,17 @@ def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=Non
     config = UAVURLLCConfig(**env_kwargs)
     steps_per_chunk = budget.eval_every * config.episode_length
     models = [
-        GAXNetQMIX(LEARNERS[learner], make_uav_vec_env(n_envs, seed=seed, config=config), seed=seed, device="cpu", **arguments)
+        GAXNetQMIX(
+            LEARNERS[learner][1], make_uav_vec_env(n_envs, seed=seed, config=config), seed=seed, device="cpu", **arguments
+        )
         for seed in budget.seeds
     ]
     total = budget.episodes * config.episode_length
-    for step in range(math.ceil(budget.episodes / budget.eval_every)):
+    chunks = math.ceil(budget.episodes / budget.eval_every)
+    for step in range(chunks):
         for model in models:
             model.learn(min(steps_per_chunk, total - model.num_timesteps), reset_num_timesteps=step == 0)
-        if report is not None and step < math.ceil(budget.episodes / budget.eval_every) - 1:
+        if report is not None and step < chunks - 1:
             returns = [evaluate(m, budget.eval_episodes, seed=EVAL_SEED, config=config).returns.mean() for m in models]
             report(step, iqm(returns))
     return [float(evaluate(m, budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean()) for m in models]
@@ -299,24 +302,19 @@ def write_report(args: argparse.Namespace) -> Path:
     return folder
 
 
-#: Zoo file of each learner's algorithm, and the network sizes the studies keep fixed.
-ZOO_ALGOS = {"gaxnet": "gaxnet_qmix", "attention": "gaxnet_qmix", "qmix": "qmix"}
-FIXED_POLICY_KWARGS = {
-    "gaxnet": {"hidden_dim": 64, "attention_dim": 32, "sr_mode": "vector"},
-    "attention": {"hidden_dim": 64, "attention_dim": 32},
-    "qmix": {"hidden_dim": 64, "last_action": True},
-}
-
-
 def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], episodes: int = 5000) -> str:
     """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes."""
     import yaml
 
+    from sb3_gaxnet.zoo import load_hyperparams
+
+    zoo_algo, policy = LEARNERS[args.learner]
     params = dict(params)
-    policy_kwargs = {**FIXED_POLICY_KWARGS[args.learner], **params.pop("policy_kwargs")}
+    # the network sizes the studies keep fixed: those of the paper's Zoo file
+    policy_kwargs = {**load_hyperparams(zoo_algo, "UAVURLLC-v0")["policy_kwargs"], **params.pop("policy_kwargs")}
     entry = {
         "n_timesteps": float(episodes * 20),
-        "policy": LEARNERS[args.learner],
+        "policy": policy,
         "n_envs": params.pop("n_envs"),
         "buffer_size": 5000,
         "learning_starts": 0,
@@ -327,7 +325,7 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], epis
         "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
     }
     header = (
-        f"# {ZOO_ALGOS[args.learner]}: TUNED on seeds {', '.join(map(str, range(args.seeds)))} by the Optuna study "
+        f"# {zoo_algo}: TUNED on seeds {', '.join(map(str, range(args.seeds)))} by the Optuna study "
         f"'{args.study_name or args.learner}' (trial {number}; {args.episodes} episodes per seed and trial), reported\n"
         f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --report.\n"
     )

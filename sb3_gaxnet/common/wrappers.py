@@ -158,8 +158,7 @@ class PettingZooJointEnv(gym.Env):
             widths = [self._pairs(probe[i], i)[0].shape[1] for i in range(n)]
             if len(set(widths)) != 1:
                 raise ValueError(f"pair_features must return the same number P of features for every agent, got {widths}")
-            self.pair_dim = widths[0]
-            others = spaces.Box(-np.inf, np.inf, shape=(n, n - 1, self.pair_dim), dtype=np.float32)
+            others = spaces.Box(-np.inf, np.inf, shape=(n, n - 1, widths[0]), dtype=np.float32)
         else:
             others = spaces.Box(0.0, 0.0, shape=(n, n - 1, 0), dtype=np.float32)
         self.pair_dim = others.shape[2]

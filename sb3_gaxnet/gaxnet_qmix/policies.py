@@ -435,7 +435,7 @@ class MultiAgentQPolicy(BasePolicy):
         :param exploration_rate: epsilon of the per-agent epsilon-greedy choice
         :return: ``(actions, state)``, numpy
         """
-        actions, state, _ = self.act_with_extras(observation, state, episode_start, exploration_rate)
+        actions, state, _ = self._step(observation, state, episode_start, exploration_rate)
         return actions, state
 
     def act_with_extras(
@@ -447,6 +447,17 @@ class MultiAgentQPolicy(BasePolicy):
     ) -> tuple[np.ndarray, AgentState, dict[str, np.ndarray]]:
         """:meth:`act`, plus what the network computed on the way (the attention weights ``attention``
         and the exchanged ``sr`` of the attention policies; empty for ``RNNPolicy``), numpy."""
+        actions, state, extras = self._step(observation, state, episode_start, exploration_rate)
+        return actions, state, {key: value.cpu().numpy() for key, value in extras.items()}
+
+    def _step(
+        self,
+        observation: dict[str, np.ndarray],
+        state: AgentState | None,
+        episode_start: np.ndarray | None,
+        exploration_rate: float,
+    ) -> tuple[np.ndarray, AgentState, Extras]:
+        """One step of every agent: numpy actions and state, and the network's extras as tensors."""
         self.set_training_mode(False)
         obs_tensor, vectorized = self.obs_to_tensor(observation)
         batch = obs_tensor["own"].shape[0]
@@ -469,7 +480,7 @@ class MultiAgentQPolicy(BasePolicy):
         if not vectorized:
             actions_np = actions_np[0]
         new_state = self.q_net.state_class._make(s.cpu().numpy() for s in state_tensor)
-        return actions_np, new_state, {key: value.cpu().numpy() for key, value in extras.items()}
+        return actions_np, new_state, extras
 
     def predict(
         self,

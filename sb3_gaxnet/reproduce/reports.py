@@ -146,8 +146,6 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
 
     :return: the Markdown table (with the paper comparison when GAXNet and QMIX are there)
     """
-    from sb3_gaxnet.evaluation import EvaluationResult
-
     variants = {spec.variant for spec in specs}
     if len(variants) != 1:
         raise ValueError(f"aggregate one variant at a time, got {sorted(variants)}")
@@ -158,14 +156,17 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         runs = [spec.path for spec in specs if spec.learner == learner and (spec.path / "summary.json").exists()]
         if not runs:
             continue
-        summaries = [_summary(run, config) for run in runs]
+        results = [_final(run, config) for run in runs]
+        summaries = [_summary(run, result) for run, result in zip(runs, results)]
         label = LABELS[learner]
         row: dict[str, Any] = {"learner": label, "seeds": len(summaries)}
         for key, name in SUMMARY_COLUMNS.items():
             row[name] = bootstrap_ci([summary.get(key, float("nan")) for summary in summaries])
-        curve_stats = [_curve_summary(run) for run in runs]
-        row["best_eval"] = bootstrap_ci([best for best, _ in curve_stats])
-        row["last5_eval"] = bootstrap_ci([last for _, last in curve_stats])
+        evaluations = [_evaluations(run) for run in runs]
+        # the best and the mean of the last 5 greedy evaluations during training (NaN without evaluations)
+        means = [np.full(1, np.nan) if curve is None else curve[1] for curve in evaluations]
+        row["best_eval"] = bootstrap_ci([curve.max() for curve in means])
+        row["last5_eval"] = bootstrap_ci([curve[-5:].mean() for curve in means])
         rows.append(row)
         seeds.extend(
             {
@@ -178,12 +179,11 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
         )
         if learner in REFERENCES:
             references[label] = row["return"][0]
-        loaded = [np.load(run / "evaluations.npz") for run in runs if (run / "evaluations.npz").exists()]
+        loaded = [curve for curve in evaluations if curve is not None]
         if loaded:
-            k = min(len(data["iterations"]) for data in loaded)
-            curves[label] = (loaded[0]["iterations"][:k], np.array([data["returns"][:k].mean(axis=1) for data in loaded]))
-        with np.load(runs[0] / "final.npz") as data:
-            finals[label] = EvaluationResult(config=config, **{key: data[key] for key in data.files})
+            k = min(len(iterations) for iterations, _ in loaded)
+            curves[label] = (loaded[0][0][:k], np.array([returns[:k] for _, returns in loaded]))
+        finals[label] = results[0]
     table = results_table(rows, TABLE_COLUMNS)
     (root / "results.md").write_text(table + "\n")
     write_csv(rows, root / "results.csv")
@@ -196,27 +196,29 @@ def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
     return table
 
 
-def _summary(run: Path, config: UAVURLLCConfig) -> dict[str, Any]:
-    """A run's stored summary, completed with the measures its final evaluation gives that the summary lacks
-    (measures added after the run was made)."""
+def _final(run: Path, config: UAVURLLCConfig):
+    """A run's final evaluation (an :class:`~sb3_gaxnet.evaluation.EvaluationResult`), None without ``final.npz``."""
     from sb3_gaxnet.evaluation import EvaluationResult
 
-    stored = json.loads((run / "summary.json").read_text())
     if not (run / "final.npz").exists():
-        return stored
+        return None
     with np.load(run / "final.npz") as data:
-        result = EvaluationResult(config=config, **{key: data[key] for key in data.files})
-    return {**result.summary(), **stored}
+        return EvaluationResult(config=config, **{key: data[key] for key in data.files})
 
 
-def _curve_summary(run: Path) -> tuple[float, float]:
-    """The best and the mean of the last 5 greedy evaluations during training (NaN without evaluations)."""
-    path = run / "evaluations.npz"
-    if not path.exists():
-        return float("nan"), float("nan")
-    with np.load(path) as data:
-        means = data["returns"].mean(axis=1)
-    return float(means.max()), float(means[-5:].mean())
+def _summary(run: Path, result) -> dict[str, Any]:
+    """A run's stored summary, completed with the measures its final evaluation ``result`` gives that the
+    summary lacks (measures added after the run was made)."""
+    stored = json.loads((run / "summary.json").read_text())
+    return stored if result is None else {**result.summary(), **stored}
+
+
+def _evaluations(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """A run's training evaluations: their iterations and mean returns, None without ``evaluations.npz``."""
+    if not (run / "evaluations.npz").exists():
+        return None
+    with np.load(run / "evaluations.npz") as data:
+        return data["iterations"], data["returns"].mean(axis=1)
 
 
 def _draw(folder: Path, curves, references, finals) -> None:
