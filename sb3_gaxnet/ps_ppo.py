@@ -27,25 +27,51 @@ per-agent observations of all agents at once (parameter sharing, decentralised e
     model.learn(400_000)  # agent-steps: 4 UAVs x 100 000 slots
     mean, std = evaluate_policy(SharedPolicyActor(model), uav_urllc.make_uav_vec_env(8, seed=1000), n_eval_episodes=40)
 
+**MAPPO-style variant** (beyond the paper; Yu et al. 2022, "The Surprising Effectiveness of PPO in
+Cooperative Multi-Agent Games", https://arxiv.org/abs/2103.01955): ``make_ps_ppo_env(with_state=True)``
+appends the global ``state()`` of the parallel env to every agent's observation
+(:class:`StateAugmentedParallelEnv`), and :class:`StateCriticPolicy` (trained by :class:`MAPPO`, SB3's
+PPO with that policy alias) gives the shared actor only the agent's own observation, the first
+``actor_dim`` values, while the critic reads the agent's observation with the state. Execution is
+decentralised: :class:`SharedPolicyActor` gives the actor zeros where the state goes.
+
+.. code-block:: python
+
+    from sb3_gaxnet.ps_ppo import MAPPO, make_ps_ppo_env
+
+    model = MAPPO("StateCriticPolicy", make_ps_ppo_env(n_envs=8, seed=0, with_state=True), n_steps=80, seed=0)
+
 SuperSuit is an optional dependency (``pip install "sb3-gaxnet[baselines]"``), imported only by
 :func:`make_ps_ppo_env`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch as th
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from uav_urllc import uav_urllc_v0
 from uav_urllc.spaces import flatten_agent_observation
 
-__all__ = ["SeededVecEnv", "SharedPolicyActor", "flat_observations", "make_ps_ppo_env"]
+__all__ = [
+    "MAPPO",
+    "SeededVecEnv",
+    "SharedPolicyActor",
+    "StateAugmentedParallelEnv",
+    "StateCriticPolicy",
+    "flat_observations",
+    "make_ps_ppo_env",
+]
 
 JOINT_KEYS = ("own", "others", "observable")
 
@@ -121,7 +147,50 @@ class SeededVecEnv(VecEnvWrapper):
         return self.venv.get_attr(attr_name, indices)
 
 
-def make_ps_ppo_env(n_envs: int = 1, seed: int | None = None, **config_kwargs) -> VecEnv:
+class StateAugmentedParallelEnv(BaseParallelWrapper):
+    """A PettingZoo parallel env whose agents observe their own observation followed by the global
+    ``state()`` (the input of a MAPPO critic; the actor of :class:`StateCriticPolicy` reads only the
+    first ``actor_dim`` values).
+
+    :param env: a parallel env with ``Box`` observations and a ``Box`` ``state_space``
+    """
+
+    def __init__(self, env) -> None:
+        super().__init__(env)
+        own = env.observation_space(env.possible_agents[0])
+        state = env.state_space
+        self.actor_dim = int(own.shape[0])
+        self._space = gym.spaces.Box(
+            np.concatenate([own.low, state.low]).astype(np.float32),
+            np.concatenate([own.high, state.high]).astype(np.float32),
+            dtype=np.float32,
+        )
+
+    def observation_space(self, agent) -> gym.spaces.Box:
+        return self._space
+
+    def _with_state(self, observations: dict) -> dict:
+        state = np.asarray(self.env.state(), dtype=np.float32)
+        return {agent: np.concatenate([obs, state]) for agent, obs in observations.items()}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        observations, infos = self.env.reset(seed=seed, options=options)
+        return self._with_state(observations), infos
+
+    def step(self, actions):
+        observations, *rest = self.env.step(actions)
+        return (self._with_state(observations), *rest)
+
+
+def make_ps_ppo_env(
+    n_envs: int = 1,
+    seed: int | None = None,
+    *,
+    with_state: bool = False,
+    normalize: bool = False,
+    monitor_file: str | None = None,
+    **config_kwargs,
+) -> VecEnv:
     """The SB3 ``VecEnv`` of PS-PPO: ``n_envs`` copies of ``uav_urllc_v0``, one entry per agent.
 
     The result has ``n_envs * N`` entries (N = ``n_uavs``, 4 by default), entry ``j * N + n`` being agent
@@ -130,9 +199,14 @@ def make_ps_ppo_env(n_envs: int = 1, seed: int | None = None, **config_kwargs) -
 
     :param n_envs: number of copies of the parallel env (stepped in this process)
     :param seed: if given, copy j is reset with ``seed + j`` at the first ``reset()``
+    :param with_state: append the global state to each observation (:class:`StateAugmentedParallelEnv`,
+        for :class:`StateCriticPolicy`); the env's ``actor_dim`` attribute is then D
+    :param normalize: normalise the observations with running statistics (SB3's ``VecNormalize``,
+        observations only; :class:`SharedPolicyActor` applies the same statistics)
+    :param monitor_file: where ``VecMonitor`` writes the episodes (None: nowhere)
     :param config_kwargs: keywords of ``uav_urllc_v0.parallel_env``: ``max_cycles`` (the episode
-        length) and fields of :class:`uav_urllc.UAVURLLCConfig` (``n_uavs``, ``init``, ...)
-    :return: the ``VecEnv``, ready for ``PPO("MlpPolicy", env)``
+        length), ``config`` or fields of :class:`uav_urllc.UAVURLLCConfig` (``n_uavs``, ``init``, ...)
+    :return: the ``VecEnv``, ready for ``PPO("MlpPolicy", env)`` (or ``MAPPO("StateCriticPolicy", env)``)
     """
     try:
         import supersuit as ss
@@ -142,11 +216,74 @@ def make_ps_ppo_env(n_envs: int = 1, seed: int | None = None, **config_kwargs) -
         ) from error
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-    agents_env = ss.pettingzoo_env_to_vec_env_v1(uav_urllc_v0.parallel_env(**config_kwargs))
+    parallel = uav_urllc_v0.parallel_env(**config_kwargs)
+    if with_state:
+        parallel = StateAugmentedParallelEnv(parallel)
+    agents_env = ss.pettingzoo_env_to_vec_env_v1(parallel)
     venv = SeededVecEnv(ss.concat_vec_envs_v1(agents_env, int(n_envs), num_cpus=0, base_class="stable_baselines3"))
+    venv.actor_dim = parallel.actor_dim if with_state else None
     if seed is not None:
         venv.seed(seed)
-    return VecMonitor(venv)
+    venv = VecMonitor(venv, filename=monitor_file)
+    return VecNormalize(venv, norm_obs=True, norm_reward=False) if normalize else venv
+
+
+class _StateCriticExtractor(MlpExtractor):
+    """SB3's ``MlpExtractor`` whose policy network reads only the first ``actor_dim`` features."""
+
+    def __init__(self, feature_dim: int, net_arch, activation_fn, actor_dim: int, device: th.device | str = "auto") -> None:
+        super().__init__(feature_dim, net_arch, activation_fn, device)
+        self.actor_dim = actor_dim
+        self.policy_net = MlpExtractor(actor_dim, net_arch, activation_fn, device).policy_net
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        return self.policy_net(features[..., : self.actor_dim])
+
+
+class StateCriticPolicy(ActorCriticPolicy):
+    """SB3's ``ActorCriticPolicy`` (MLP) on ``[agent's observation (actor_dim), global state]``: the actor
+    reads the agent's observation alone, the critic all of it (a MAPPO-style centralised critic).
+
+    :param actor_dim: how many leading values are the agent's own observation (default: the training
+        env's ``actor_dim``, see :class:`MAPPO`)
+    :param kwargs: ``ActorCriticPolicy``'s (``net_arch``, ``activation_fn``, ...); the observation must
+        be a flat ``Box`` and the features extractor the default ``FlattenExtractor``
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, actor_dim: int, **kwargs) -> None:
+        if not 0 < actor_dim < int(np.prod(observation_space.shape)):
+            raise ValueError(f"actor_dim must be in [1, {int(np.prod(observation_space.shape))}), got {actor_dim}")
+        self.actor_dim = int(actor_dim)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = _StateCriticExtractor(
+            self.features_dim, self.net_arch, self.activation_fn, self.actor_dim, device=self.device
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {**super()._get_constructor_parameters(), "actor_dim": self.actor_dim}
+
+
+class MAPPO(PPO):
+    """SB3's PPO with the alias ``"StateCriticPolicy"`` (:class:`StateCriticPolicy`), whose ``actor_dim``
+    defaults to the env's (``make_ps_ppo_env(with_state=True)`` sets it). Nothing else differs from PPO."""
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "StateCriticPolicy": StateCriticPolicy}
+
+    def _setup_model(self) -> None:
+        if issubclass(self.policy_class, StateCriticPolicy) and "actor_dim" not in self.policy_kwargs:
+            actor_dim = getattr(self.env, "actor_dim", None)
+            if actor_dim is None:
+                raise ValueError(
+                    "StateCriticPolicy needs actor_dim, the size of each agent's own observation: pass "
+                    "policy_kwargs=dict(actor_dim=D) or an env of make_ps_ppo_env(with_state=True)"
+                )
+            self.policy_kwargs = {**self.policy_kwargs, "actor_dim": int(actor_dim)}
+        super()._setup_model()
 
 
 def flat_observations(observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -169,7 +306,10 @@ class SharedPolicyActor:
 
     It has SB3's ``predict`` signature, so ``evaluate_policy(SharedPolicyActor(model), UAVURLLCVecEnv(8))``
     and the package's evaluation code work unchanged. Every agent acts on its own flat observation
-    (:func:`flat_observations`), exactly what it saw in the PettingZoo env during training.
+    (:func:`flat_observations`), exactly what it saw in the PettingZoo env during training, normalised
+    with the model's ``VecNormalize`` statistics if it was trained with ``normalize=True``. A
+    :class:`StateCriticPolicy` gets zeros where the state goes: its actor does not read them, so
+    acting is decentralised.
 
     :param model: a trained SB3 model or policy over the flat per-agent ``Box(D)`` observation
     """
@@ -179,7 +319,10 @@ class SharedPolicyActor:
         if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
             raise ValueError(f"model must take a flat per-agent Box(D) observation, got observation space {space}")
         self.model = model
-        self.obs_dim = int(space.shape[0])
+        policy = model.policy if isinstance(model, BaseAlgorithm) else model
+        self.normalizer = model.get_vec_normalize_env() if isinstance(model, BaseAlgorithm) else None
+        self.input_dim = int(space.shape[0])
+        self.obs_dim = policy.actor_dim if isinstance(policy, StateCriticPolicy) else self.input_dim
 
     def predict(
         self,
@@ -207,5 +350,10 @@ class SharedPolicyActor:
                 f"{flat.shape[-1]} (own {np.shape(observation['own'])}, others {np.shape(observation['others'])}); "
                 "was it trained with another number of UAVs?"
             )
-        actions, _ = self.model.predict(flat.reshape(-1, self.obs_dim), deterministic=deterministic)
+        inputs = flat.reshape(-1, self.obs_dim)
+        if self.input_dim > self.obs_dim:  # the state columns of a StateCriticPolicy, which its actor ignores
+            inputs = np.concatenate([inputs, np.zeros((len(inputs), self.input_dim - self.obs_dim), np.float32)], axis=1)
+        if self.normalizer is not None:
+            inputs = self.normalizer.normalize_obs(inputs)
+        actions, _ = self.model.predict(inputs, deterministic=deterministic)
         return np.asarray(actions, dtype=np.int64).reshape(flat.shape[:-1]), None

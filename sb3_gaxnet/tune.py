@@ -1,10 +1,13 @@
-"""``python -m sb3_gaxnet.tune``: a seed-robust Optuna study of GAXNetQMIX's hyperparameters.
+"""``python -m sb3_gaxnet.tune``: a seed-robust Optuna study of a learner's hyperparameters.
 
-Each trial draws one configuration from :func:`sample_hyperparams` (the search space, in one place),
-trains it on K seeds (default 3: the tuning seeds 0, 1, 2) in lockstep, and scores the
+The learners are the benchmark's: GAXNetQMIX's (``gaxnet``, ``attention``, ``qmix``), whose search
+space is :func:`sample_hyperparams`, and the PPO ones (``ps_ppo``, ``mappo``), whose search space is
+:func:`sample_ppo_hyperparams`. Each trial draws one configuration from its learner's search space,
+trains it on K seeds (default 3: the tuning seeds 0, 1, 2), one after the other, and scores the
 interquartile mean over seeds of the final greedy evaluation. After every ``--eval-every``
-episodes the IQM of the seeds' greedy evaluations is reported, and Optuna's median pruner stops
-trials that fall behind. Evaluation episodes are seeded apart from every training seed.
+episodes of a seed its greedy evaluation is reported (seed by seed, so that the same step always
+means the same seed and budget), and Optuna's median pruner stops trials that fall behind.
+Evaluation episodes are seeded apart from every training seed.
 
 Trials run in ``--workers`` processes that share one study through Optuna's storage: a journal
 file by default (``<out>/<learner>/study.journal``, which can be committed, so that a study stops
@@ -28,10 +31,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, TRAINED
+from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, PPO_LEARNERS, TRAINED
 
-#: Learner name -> (Zoo file, policy) of the learners GAXNetQMIX trains (the benchmark's table).
-LEARNERS = {name: learner for name, learner in TRAINED.items() if learner[1] is not None}
+#: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
+LEARNERS = TRAINED
+#: The policy of each PPO learner (the value learners' is in :data:`LEARNERS`).
+PPO_POLICIES = {"ps_ppo": "MlpPolicy", "mappo": "StateCriticPolicy"}
 DEFAULT_OUT = "docs/results/tuning"
 #: Target-network updates: a hard copy every k episodes, or Polyak averaging after every rollout.
 TARGET_UPDATES = {
@@ -119,6 +124,84 @@ HAND_TUNED = {
 TIME_AWARE = {**HAND_TUNED, "updates_per_episode": 1.0, "gamma": 1.0, "time_feature": True}
 
 
+def sample_ppo_hyperparams(trial) -> dict[str, Any]:
+    """The search space of the PPO learners (PS-PPO and the MAPPO-style variant, on the per-agent
+    VecEnv of :func:`sb3_gaxnet.ps_ppo.make_ps_ppo_env`, 4 entries per copy of the task):
+
+    ============================  =====================================================================
+    trial parameter               range (what it sets)
+    ============================  =====================================================================
+    ``n_envs``                    4, 8, 16 copies of the task
+    ``n_steps``                   40, 80, 160 steps per entry and rollout (2, 4, 8 episodes)
+    ``batch_size``                64, 128, 256, 512 agent-steps per minibatch
+    ``n_epochs``                  4, 10, 15
+    ``learning_rate``             1e-4 to 3e-3, log-uniform
+    ``lr_decay``                  constant, or linear to 0 over the run (the Zoo's ``lin_``)
+    ``gamma``                     0.9, 0.95, 0.98, 0.99, 0.995, 1.0
+    ``gae_lambda``                0.9, 0.95, 0.98, 1.0
+    ``clip_range``                0.1, 0.2, 0.3
+    ``ent_coef``                  0, 0.001, 0.01, 0.03
+    ``vf_coef``                   0.25, 0.5, 1.0
+    ``max_grad_norm``             0.5, 1, 10
+    ``net_width``                 64, 128, 256 units in the two hidden layers of actor and critic
+    ``normalize``                 observations normalised with running statistics (``VecNormalize``)
+    ``time_feature``              the task's time feature, with episode ends as terminations
+    ============================  =====================================================================
+
+    :return: the PPO constructor arguments plus ``n_envs``, ``normalize`` and ``env_kwargs``
+    """
+    learning_rate = trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True)
+    width = trial.suggest_categorical("net_width", [64, 128, 256])
+    return {
+        "n_envs": trial.suggest_categorical("n_envs", [4, 8, 16]),
+        "n_steps": trial.suggest_categorical("n_steps", [40, 80, 160]),
+        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
+        "n_epochs": trial.suggest_categorical("n_epochs", [4, 10, 15]),
+        "learning_rate": f"lin_{learning_rate!r}" if trial.suggest_categorical("lr_decay", [False, True]) else learning_rate,
+        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99, 0.995, 1.0]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98, 1.0]),
+        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+        "ent_coef": trial.suggest_categorical("ent_coef", [0.0, 0.001, 0.01, 0.03]),
+        "vf_coef": trial.suggest_categorical("vf_coef", [0.25, 0.5, 1.0]),
+        "max_grad_norm": trial.suggest_categorical("max_grad_norm", [0.5, 1.0, 10.0]),
+        "policy_kwargs": {"net_arch": {"pi": [width, width], "vf": [width, width]}},
+        "normalize": trial.suggest_categorical("normalize", [False, True]),
+        "env_kwargs": {"time_feature": trial.suggest_categorical("time_feature", [False, True])},
+    }
+
+
+#: Trial parameters of the untuned PPO settings (``zoo_configs/ppo.yml``), enqueued as a PPO study's first trial.
+PPO_DEFAULTS = {
+    "n_envs": 8,
+    "n_steps": 80,
+    "batch_size": 256,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "lr_decay": False,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.01,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+    "net_width": 64,
+    "normalize": False,
+    "time_feature": False,
+}
+
+
+def trial_hyperparams(learner: str, trial) -> dict[str, Any]:
+    """The Zoo-style hyperparameters (with the policy) a trial draws from ``learner``'s search space."""
+    if learner in PPO_LEARNERS:
+        return {"policy": PPO_POLICIES[learner], **sample_ppo_hyperparams(trial)}
+    return {"policy": LEARNERS[learner][1], **sample_hyperparams(trial)}
+
+
+def enqueued_trials(learner: str) -> list[dict[str, Any]]:
+    """The configurations a new study of ``learner`` starts with (the known settings, so TPE starts from them)."""
+    return [PPO_DEFAULTS] if learner in PPO_LEARNERS else [HAND_TUNED, TIME_AWARE]
+
+
 @dataclasses.dataclass(frozen=True)
 class Budget:
     """What one trial spends."""
@@ -131,38 +214,40 @@ class Budget:
 
 
 def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=None) -> list[float]:
-    """Train one configuration on every seed of ``budget`` in lockstep; return each seed's final greedy return.
+    """Train one configuration on every seed of ``budget``, one after the other; return each seed's final
+    greedy return. Each seed's run is the one ``python -m sb3_gaxnet.reproduce`` would train (one
+    ``learn`` call over the whole budget, so that every schedule runs over it), paused for evaluations.
 
-    :param report: called as ``report(step, iqm_of_the_seeds_mean_evaluation_returns)`` after every
-        ``eval_every`` episodes (a trial's pruning hook; it may raise ``optuna.TrialPruned``)
+    :param params: Zoo-style hyperparameters with the policy (:func:`trial_hyperparams`)
+    :param report: called as ``report(step, return)`` after every ``eval_every`` episodes of a seed with
+        that seed's mean greedy evaluation return; seed i's k-th evaluation is step ``i * C + k - 1``
+        (C evaluations per seed), so that the pruner compares like with like across trials (it may
+        raise ``optuna.TrialPruned``, which stops the trial)
     """
     import torch
 
-    from sb3_gaxnet import GAXNetQMIX
     from sb3_gaxnet.evaluation import evaluate
-    from sb3_gaxnet.reproduce.statistics import iqm
-    from sb3_gaxnet.zoo import constructor_arguments
-    from uav_urllc import UAVURLLCConfig, make_uav_vec_env
+    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner
+    from uav_urllc import UAVURLLCConfig
 
     torch.set_num_threads(1)
-    arguments, n_envs, env_kwargs = constructor_arguments(params)
-    config = UAVURLLCConfig(**env_kwargs)
-    steps_per_chunk = budget.eval_every * config.episode_length
-    models = [
-        GAXNetQMIX(
-            LEARNERS[learner][1], make_uav_vec_env(n_envs, seed=seed, config=config), seed=seed, device="cpu", **arguments
-        )
-        for seed in budget.seeds
-    ]
-    total = budget.episodes * config.episode_length
-    chunks = math.ceil(budget.episodes / budget.eval_every)
-    for step in range(chunks):
-        for model in models:
-            model.learn(min(steps_per_chunk, total - model.num_timesteps), reset_num_timesteps=step == 0)
-        if report is not None and step < chunks - 1:
-            returns = [evaluate(m, budget.eval_episodes, seed=EVAL_SEED, config=config).returns.mean() for m in models]
-            report(step, iqm(returns))
-    return [float(evaluate(m, budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean()) for m in models]
+    config = UAVURLLCConfig(**(params.get("env_kwargs") or {}))
+    agents_per_entry = config.n_uavs if learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
+    per_seed = math.ceil(budget.episodes / budget.eval_every) - 1  # evaluations before the end
+    finals = []
+    for i, seed in enumerate(budget.seeds):
+        model, actor = build_learner(learner, params, seed, config)
+
+        def evaluation(episodes: int, i=i, model=model, actor=actor) -> None:
+            k = episodes // budget.eval_every
+            if report is not None and k <= per_seed:
+                returns = evaluate(actor(model), budget.eval_episodes, seed=EVAL_SEED, config=config).returns
+                report(i * per_seed + k - 1, float(returns.mean()))
+
+        callback = PeriodicEvaluation(budget.eval_every, budget.episodes, agents_per_entry, evaluation)
+        model.learn(budget.episodes * config.episode_length * agents_per_entry, callback=callback)
+        finals.append(float(evaluate(actor(model), budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean()))
+    return finals
 
 
 def objective(trial, learner: str, budget: Budget) -> float:
@@ -171,7 +256,7 @@ def objective(trial, learner: str, budget: Budget) -> float:
 
     from sb3_gaxnet.reproduce.statistics import iqm
 
-    params = sample_hyperparams(trial)
+    params = trial_hyperparams(learner, trial)
 
     def report(step: int, value: float) -> None:
         trial.report(value, step)
@@ -231,8 +316,8 @@ def run(args: argparse.Namespace) -> None:
     """Run the trials the study still lacks, spread over ``args.workers`` processes."""
     study = open_study(args)
     if not study.trials and not args.no_enqueue:
-        study.enqueue_trial(HAND_TUNED)
-        study.enqueue_trial(TIME_AWARE)
+        for params in enqueued_trials(args.learner):
+            study.enqueue_trial(params)
     remaining = max(0, args.trials - _finished(study))
     shares = [remaining // args.workers + (i < remaining % args.workers) for i in range(args.workers)]
     shares = [share for share in shares if share]
@@ -295,7 +380,7 @@ def write_report(args: argparse.Namespace) -> Path:
         matplotlib.pyplot.close(axes.figure)
     if complete:
         best = complete[0]
-        params = sample_hyperparams(optuna.trial.FixedTrial(best.params))  # the constructor arguments it stands for
+        params = trial_hyperparams(args.learner, optuna.trial.FixedTrial(best.params))  # the arguments it stands for
         data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
         (folder / "zoo.yml").write_text(zoo_file(args, best.number, params))
@@ -308,19 +393,20 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], epis
 
     from sb3_gaxnet.zoo import load_hyperparams
 
-    zoo_algo, policy = LEARNERS[args.learner]
+    zoo_algo = LEARNERS[args.learner][0]
     params = dict(params)
-    # the network sizes the studies keep fixed: those of the paper's Zoo file
-    policy_kwargs = {**load_hyperparams(zoo_algo, "UAVURLLC-v0")["policy_kwargs"], **params.pop("policy_kwargs")}
+    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: 4 per slot
+        fixed: dict[str, Any] = {"n_timesteps": float(episodes * 20 * 4)}
+        policy_kwargs = params.pop("policy_kwargs")
+    else:  # the network sizes the studies keep fixed: those of the paper's Zoo file
+        fixed = {"n_timesteps": float(episodes * 20), "buffer_size": 5000, "learning_starts": 0}
+        fixed.update(train_freq=[1, "episode"], max_grad_norm=10, mixer="qmix")
+        policy_kwargs = {**load_hyperparams(zoo_algo, "UAVURLLC-v0")["policy_kwargs"], **params.pop("policy_kwargs")}
     entry = {
-        "n_timesteps": float(episodes * 20),
-        "policy": policy,
+        "n_timesteps": fixed.pop("n_timesteps"),
+        "policy": params.pop("policy"),
         "n_envs": params.pop("n_envs"),
-        "buffer_size": 5000,
-        "learning_starts": 0,
-        "train_freq": [1, "episode"],
-        "max_grad_norm": 10,
-        "mixer": "qmix",
+        **fixed,
         **params,
         "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
     }

@@ -91,3 +91,54 @@ def test_discard_in_progress():
     buffer.discard_in_progress()
     _fill(buffer, 1, [3], first_value=5.0)
     np.testing.assert_array_equal(buffer.observations["state"][0, :, 0], [5, 6, 7, 8])
+
+
+JOINT_SPACE = spaces.Dict(
+    {
+        "own": spaces.Box(-9, 9, (3, 2)),
+        "others": spaces.Box(-9, 9, (3, 2, 2)),
+        "observable": spaces.Box(0, 1, (3, 2)),
+        "state": spaces.Box(-9, 9, (6,)),
+    }
+)
+
+
+def _joint_obs(rng, n_envs=2):
+    """Observations where others and state are copies of own, as PettingZooJointEnv(share_observations=True) makes them."""
+    own = rng.normal(size=(n_envs, 3, 2)).astype(np.float32)
+    others = own[:, [[1, 2], [0, 2], [0, 1]]]
+    return {"own": own, "others": others, "observable": np.ones((n_envs, 3, 2), np.float32), "state": own.reshape(n_envs, 6)}
+
+
+@pytest.mark.parametrize("own_views", [("others",), ("state",), ("others", "state")])
+def test_own_views_are_rebuilt_not_stored(own_views):
+    rng = np.random.default_rng(0)
+    steps = [_joint_obs(rng) for _ in range(4)]
+    plain = EpisodeReplayBuffer(4, JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), max_episode_steps=3, n_envs=2)
+    viewed = EpisodeReplayBuffer(
+        4, JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), max_episode_steps=3, n_envs=2, own_views=own_views
+    )
+    for buffer in (plain, viewed):
+        for t in range(3):
+            dones = np.full(2, t == 2)
+            buffer.add(steps[t], steps[t + 1], np.zeros((2, 3)), np.ones(2), np.zeros(2), dones)
+    assert not set(own_views) & set(viewed.observations)  # stored once, as own
+    np.random.seed(1)
+    expected = plain.sample(2)
+    np.random.seed(1)
+    batch = viewed.sample(2)
+    assert list(batch.observations) == list(expected.observations)
+    for key, value in expected.observations.items():
+        np.testing.assert_array_equal(batch.observations[key].numpy(), value.numpy(), err_msg=key)
+    assert viewed.fits(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), own_views)
+    assert not viewed.fits(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]))
+
+
+def test_own_views_are_checked():
+    obs = _joint_obs(np.random.default_rng(0))
+    obs["others"] = obs["others"] + 1.0  # not a copy of own
+    buffer = EpisodeReplayBuffer(4, JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), 3, n_envs=2, own_views=("others",))
+    with pytest.raises(ValueError, match="declares 'others' a view of 'own'"):
+        buffer.add(obs, obs, np.zeros((2, 3)), np.ones(2), np.zeros(2), np.zeros(2, bool))
+    with pytest.raises(ValueError, match=r"own_views must be among \('others', 'state'\), got \['observable'\]"):
+        EpisodeReplayBuffer(4, JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), 3, own_views=("observable",))

@@ -8,10 +8,11 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_gaxnet.ps_ppo import SeededVecEnv, SharedPolicyActor, flat_observations, make_ps_ppo_env
+from sb3_gaxnet.ps_ppo import MAPPO, SeededVecEnv, SharedPolicyActor, flat_observations, make_ps_ppo_env
 from uav_urllc import GreedyChasePolicy, UAVURLLCVecEnv, uav_urllc_v0
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -158,3 +159,54 @@ def test_example_script_runs():
     )
     assert result.returncode == 0, result.stderr
     assert "PS-PPO after 2560 agent-steps: mean team return" in result.stdout
+
+
+def _train_mappo(seed: int) -> MAPPO:
+    model = MAPPO("StateCriticPolicy", make_ps_ppo_env(n_envs=2, seed=seed, with_state=True), seed=seed, **SMALL_PPO)
+    model.learn(2560)  # eight rollouts of 40 slots x 8 agents
+    return model
+
+
+def test_mappo_critic_reads_the_state_and_its_actor_does_not():
+    model = _train_mappo(0)
+    state_dim = uav_urllc_v0.parallel_env().state_space.shape[0]
+    assert model.policy.actor_dim == 22 and model.observation_space.shape == (22 + state_dim,)
+    env = make_ps_ppo_env(n_envs=1, seed=5, with_state=True)
+    observation = env.reset()
+    np.testing.assert_array_equal(observation[:, 22:], np.tile(env.venv.venv.venv.vec_envs[0].par_env.state(), (4, 1)))
+    changed = observation.copy()
+    changed[:, 22:] = np.random.default_rng(0).normal(size=changed[:, 22:].shape)  # another global state
+    policy = model.policy
+    with th.no_grad():
+        before, after = (policy.obs_to_tensor(x)[0] for x in (observation, changed))
+        logits = [policy.get_distribution(x).distribution.logits for x in (before, after)]
+        assert th.equal(*logits)
+        assert not th.allclose(policy.predict_values(before), policy.predict_values(after))
+    # decentralised acting: the joint-env actor gives the policy zeros where the state goes
+    joint = UAVURLLCVecEnv(2)
+    joint.seed(1)
+    actions, _ = SharedPolicyActor(model).predict(joint.reset(), deterministic=True)
+    assert actions.shape == (2, 4)
+
+
+def test_mappo_seeding_gives_identical_runs():
+    first, same, other = (_train_mappo(seed).policy.state_dict() for seed in (3, 3, 4))
+    assert all(th.equal(first[key], same[key]) for key in first)
+    assert any(not th.equal(first[key], other[key]) for key in first)
+
+
+def test_mappo_needs_the_size_of_the_agents_observation():
+    with pytest.raises(ValueError, match=r"StateCriticPolicy needs actor_dim"):
+        MAPPO("StateCriticPolicy", make_ps_ppo_env(n_envs=1), **SMALL_PPO)
+
+
+def test_normalised_observations_reach_the_joint_env_actor():
+    model = PPO("MlpPolicy", make_ps_ppo_env(n_envs=1, seed=0, normalize=True), seed=0, **SMALL_PPO)
+    model.learn(320)
+    actor = SharedPolicyActor(model)
+    joint = UAVURLLCVecEnv(1)
+    joint.seed(2)
+    observation = joint.reset()
+    flat = flat_observations(observation)[0]
+    expected, _ = model.predict(model.get_vec_normalize_env().normalize_obs(flat), deterministic=True)
+    np.testing.assert_array_equal(actor.predict(observation, deterministic=True)[0][0], expected)

@@ -65,8 +65,8 @@ def test_held_out_seeds_and_the_seeds_table(tmp_path):
     rows = (root / "seeds.csv").read_text().splitlines()
     assert rows[0] == "learner,seed,return,collisions" and rows[1].startswith("random,10,") and len(rows) == 5
     assert "--first-seed 10 --seeds 1" in (root / "random" / "seed_10" / "command.txt").read_text()
-    with pytest.raises(ValueError, match="PS-PPO has only the paper's settings"):
-        RunSpec("ps_ppo", "paper", 0, 20, 10, 4, 4, str(tmp_path), hparams="tuned").hyperparams()
+    with pytest.raises(FileNotFoundError, match="no packaged hyperparameter file 'ppo_fast'"):
+        RunSpec("ps_ppo", "paper", 0, 20, 10, 4, 4, str(tmp_path), hparams="fast").hyperparams()
 
 
 def test_smoke_runs_go_elsewhere_by_default():

@@ -46,3 +46,28 @@ def test_the_search_space_gives_constructor_arguments():
     assert params["gradient_steps"] == 4 and params["n_envs"] == 8 and params["learning_rate"] == "lin_0.002"
     assert params["env_kwargs"] == {"time_feature": False} and params["tau"] == 1.0
     assert tune.sample_hyperparams(optuna.trial.FixedTrial(tune.TIME_AWARE))["gamma"] == 1.0
+
+
+@pytest.mark.parametrize(
+    ("learner", "trial", "episodes"),
+    [
+        ("qmix", {**tune.HAND_TUNED, "lr_decay": True, "batch_size": 32}, 64),
+        ("mappo", {**tune.PPO_DEFAULTS, "n_envs": 4, "n_steps": 40, "lr_decay": True, "normalize": True}, 16),
+    ],
+)
+def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
+    """A trial's seed, paused for evaluations, ends where one uninterrupted run ends (the tuner once trained
+    in chunks of learn() calls, which restarted epsilon and the learning rate schedules in every chunk)."""
+    from sb3_gaxnet.evaluation import evaluate
+    from sb3_gaxnet.reproduce.runs import build_learner
+    from uav_urllc import UAVURLLCConfig
+
+    params = tune.trial_hyperparams(learner, optuna.trial.FixedTrial(trial))
+    budget = tune.Budget(seeds=(0,), episodes=episodes, eval_every=episodes // 2, eval_episodes=2, final_episodes=4)
+    reports = []
+    chunked = tune.train_seeds(learner, params, budget, report=lambda step, value: reports.append(step))
+    config = UAVURLLCConfig(**params["env_kwargs"])
+    model, actor = build_learner(learner, params, 0, config)
+    model.learn(episodes * 20 * (4 if learner == "mappo" else 1))
+    whole = evaluate(actor(model), 4, seed=tune.FINAL_SEED, config=config).returns.mean()
+    assert reports == [0] and chunked == [pytest.approx(whole, abs=1e-9)]

@@ -36,6 +36,10 @@ def test_gaxnet_qmix_trains_on_the_wrapped_uav_env(wrapper_kwargs):
     model = GAXNetQMIX(PettingZooJointEnv(uav_urllc_v0.parallel_env(), **wrapper_kwargs), batch_size=4, buffer_size=20, seed=0)
     model.learn(200)
     assert model._n_updates > 0
+    # the shared observations are stored once, as "own" (the UAV face has a state of its own)
+    views = ("others",) if wrapper_kwargs else ()
+    assert model.replay_buffer.own_views == views
+    assert "others" not in model.replay_buffer.observations or not wrapper_kwargs
 
 
 def test_wrapper_with_action_masks_and_state():

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from sb3_gaxnet import GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.reproduce.runs import build_learner
 from sb3_gaxnet.zoo import (
     config_path,
-    constructor_arguments,
     convert_gaxnet_qmix_params,
     load_hyperparams,
     packaged_configs,
     zoo_argv,
 )
-from uav_urllc import make_uav_vec_env
+from uav_urllc import UAVURLLCConfig, make_uav_vec_env
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["-params", "batch_size:4", "buffer_size:50", "target_update_interval:2"]
@@ -166,9 +166,13 @@ def test_example_quickstart_model_predicts(tmp_path):
 
 @pytest.mark.parametrize("name", packaged_configs())
 def test_every_packaged_zoo_file_builds_its_model(name, quiet_sb3_shape_warnings):
-    if name == "ppo":
-        pytest.skip("PS-PPO's file is read by sb3_gaxnet.ps_ppo on the SuperSuit env (test_ps_ppo)")
-    params, n_envs, env_kwargs = constructor_arguments(load_hyperparams(name, "UAVURLLC-v0"))
-    model = GAXNetQMIX(env=make_uav_vec_env(n_envs, seed=0, **env_kwargs), seed=0, **{**params, "batch_size": 4})
-    model.learn(20 * n_envs)
-    assert model.num_timesteps == 20 * n_envs
+    params = load_hyperparams(name, "UAVURLLC-v0")
+    learner = "mappo" if name.startswith("mappo") else "ps_ppo" if name.startswith("ppo") else "qmix"
+    if learner == "qmix":
+        params["batch_size"] = 4  # train within the first rollout
+    config = UAVURLLCConfig(**params.get("env_kwargs", {}))
+    model, actor = build_learner(learner, params, 0, config)
+    model.learn(20 * params["n_envs"])
+    assert model.num_timesteps >= 20 * params["n_envs"]
+    actions, _ = actor(model).predict(make_uav_vec_env(2, seed=0, config=config).reset(), deterministic=True)
+    assert actions.shape == (2, config.n_uavs)

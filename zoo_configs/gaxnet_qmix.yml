@@ -31,3 +31,27 @@ UAVURLLC-v0: &paper
 UAVURLLCRandomInit-v0: *paper
 UAVURLLC6-v0: *paper
 UAVURLLC8-v0: *paper
+
+# MPE cooperative navigation (sb3_gaxnet.mpe, the mpe extra), NOT TUNED: the learning rule of QMIX's entry
+# (qmix.yml, EPyMARL's MPE settings with TD(0.6)), with GAXNet's attention over the other agents' relative
+# positions, read from each agent's own observation, and shared parameters with agent ids.
+MPESimpleSpread-v4:
+  n_timesteps: !!float 2e5
+  policy: 'GAXNetPolicy'
+  n_envs: 8
+  learning_rate: !!float 5e-4
+  buffer_size: 5000
+  batch_size: 32
+  learning_starts: 0
+  gamma: 0.99
+  train_freq: [1, "episode"]
+  gradient_steps: 4
+  target_update_interval: 200
+  tau: 1.0
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.25
+  max_grad_norm: 10
+  mixer: 'qmix'
+  td_lambda: 0.6
+  policy_kwargs: "dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=True)"

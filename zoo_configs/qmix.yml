@@ -31,3 +31,30 @@ UAVURLLC-v0: &paper
 UAVURLLCRandomInit-v0: *paper
 UAVURLLC6-v0: *paper
 UAVURLLC8-v0: *paper
+
+# MPE cooperative navigation (sb3_gaxnet.mpe, the mpe extra): 3 agents, 25 steps, 200 000 joint steps =
+# 8 000 episodes. NOT TUNED: EPyMARL's QMIX settings for MPE where they fit this package (batch 32 episodes,
+# lr 5e-4, hard target copy every 200 episodes, epsilon 1.0 -> 0.05 over the first 50 000 steps, a 64-unit
+# GRU with shared parameters and agent ids, gamma 0.99), with pymarl2's TD(lambda = 0.6) targets and 8
+# environments of 4 updates per round (0.5 updates per episode). VDN in python -m sb3_gaxnet.reproduce.cooperative
+# is this entry with mixer: vdn; GAXNet's entry (gaxnet_qmix.yml) has the same learning rule.
+MPESimpleSpread-v4:
+  n_timesteps: !!float 2e5
+  policy: 'RNNPolicy'
+  n_envs: 8
+  learning_rate: !!float 5e-4
+  buffer_size: 5000
+  batch_size: 32
+  learning_starts: 0
+  gamma: 0.99
+  train_freq: [1, "episode"]
+  gradient_steps: 4
+  target_update_interval: 200
+  tau: 1.0
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.25
+  max_grad_norm: 10
+  mixer: 'qmix'
+  td_lambda: 0.6
+  policy_kwargs: "dict(hidden_dim=64, share_parameters=True, last_action=True)"

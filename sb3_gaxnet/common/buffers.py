@@ -8,6 +8,12 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
+from uav_urllc.spaces import other_agents
+
+#: Observation keys that a joint env may declare as views of ``own`` (its ``own_views`` attribute):
+#: ``others[n, j] == own[m]`` for agent n's j-th other agent m, and ``state == own.ravel()``.
+OWN_VIEWS = ("others", "state")
+
 
 class EpisodeBatch(NamedTuple):
     """``batch_size`` whole episodes padded to T steps (T + 1 observation rows).
@@ -38,6 +44,10 @@ class EpisodeReplayBuffer:
     :param max_episode_steps: the longest episode T (rows are T + 1 observations)
     :param n_envs: environments stepping in parallel
     :param device: where sampled batches go
+    :param own_views: keys of :data:`OWN_VIEWS` that the env builds from ``own`` (e.g.
+        :class:`~sb3_gaxnet.PettingZooJointEnv` with ``share_observations=True``): they are not
+        stored but rebuilt from ``own`` when a batch is sampled, so that each agent's observation
+        is stored once, not N times; every step is checked to match
     """
 
     def __init__(
@@ -48,7 +58,11 @@ class EpisodeReplayBuffer:
         max_episode_steps: int,
         n_envs: int = 1,
         device: th.device | str = "cpu",
+        own_views: tuple[str, ...] = (),
     ) -> None:
+        unknown = sorted(set(own_views) - set(OWN_VIEWS))
+        if unknown:
+            raise ValueError(f"own_views must be among {OWN_VIEWS}, got {unknown}")
         if buffer_size < 1:
             raise ValueError(f"buffer_size must be >= 1 episode, got {buffer_size}")
         if buffer_size < n_envs:
@@ -57,26 +71,41 @@ class EpisodeReplayBuffer:
         self.device = th.device(device)
         self.obs_shapes = {key: space.shape for key, space in observation_space.spaces.items()}
         self.n_agents = len(action_space.nvec)
+        self.own_views = tuple(key for key in OWN_VIEWS if key in own_views)
+        self._others = other_agents(self.n_agents)
+        stored = {key: shape for key, shape in self.obs_shapes.items() if key not in self.own_views}
         steps = max_episode_steps
-        self.observations = {
-            key: np.zeros((buffer_size, steps + 1, *shape), np.float32) for key, shape in self.obs_shapes.items()
-        }
+        self.observations = {key: np.zeros((buffer_size, steps + 1, *shape), np.float32) for key, shape in stored.items()}
         self.actions = np.zeros((buffer_size, steps, self.n_agents), np.int64)
         self.rewards = np.zeros((buffer_size, steps), np.float32)
         self.terminated = np.zeros((buffer_size, steps), np.float32)
         self.lengths = np.zeros(buffer_size, np.int64)
         self.pos, self.full = 0, False
         # Episodes in progress, one per environment.
-        self._obs = {key: np.zeros((n_envs, steps + 1, *shape), np.float32) for key, shape in self.obs_shapes.items()}
+        self._obs = {key: np.zeros((n_envs, steps + 1, *shape), np.float32) for key, shape in stored.items()}
         self._actions = np.zeros((n_envs, steps, self.n_agents), np.int64)
         self._rewards = np.zeros((n_envs, steps), np.float32)
         self._terminated = np.zeros((n_envs, steps), np.float32)
         self._t = np.zeros(n_envs, np.int64)
 
-    def fits(self, observation_space: spaces.Dict, action_space: spaces.MultiDiscrete) -> bool:
-        """Whether this buffer stores episodes of an env with these spaces (same shapes, same number of agents)."""
+    def fits(
+        self, observation_space: spaces.Dict, action_space: spaces.MultiDiscrete, own_views: tuple[str, ...] = ()
+    ) -> bool:
+        """Whether this buffer stores episodes of an env with these spaces and views (same shapes, same number of agents)."""
         shapes = {key: space.shape for key, space in observation_space.spaces.items()}
-        return shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents
+        views = tuple(key for key in OWN_VIEWS if key in own_views)
+        return shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents and views == self.own_views
+
+    def _check_views(self, obs: dict[str, np.ndarray]) -> None:
+        """Raise if an observation declared a view of ``own`` is not one (the env's ``own_views`` is wrong)."""
+        own = np.asarray(obs["own"])
+        for key in self.own_views:
+            rebuilt = own[:, self._others] if key == "others" else own.reshape(own.shape[0], -1)
+            if not np.array_equal(np.asarray(obs[key], dtype=np.float32), rebuilt.astype(np.float32)):
+                raise ValueError(
+                    f"the env declares {key!r} a view of 'own' (own_views={self.own_views}) but its {key!r} differs "
+                    "from the one rebuilt from 'own'; fix the env's own_views attribute"
+                )
 
     @property
     def n_episodes(self) -> int:
@@ -114,16 +143,17 @@ class EpisodeReplayBuffer:
                 f"an episode ran past max_episode_steps={self.max_episode_steps}; give the env a time limit "
                 "(or a max_episode_steps attribute) that matches its longest episode"
             )
-        for key, value in obs.items():
-            self._obs[key][envs, t] = value
+        self._check_views(obs)
+        for key in self._obs:
+            self._obs[key][envs, t] = obs[key]
         self._actions[envs, t] = actions
         self._rewards[envs, t] = rewards
         self._terminated[envs, t] = terminated
         self._t += 1
         done = np.flatnonzero(dones)
         if done.size:
-            for key, value in next_obs.items():
-                self._obs[key][done, self._t[done]] = np.asarray(value)[done]
+            for key in self._obs:
+                self._obs[key][done, self._t[done]] = np.asarray(next_obs[key])[done]
             self._store(done)
 
     def _store(self, envs: np.ndarray) -> None:
@@ -156,8 +186,14 @@ class EpisodeReplayBuffer:
         steps = int(self.lengths[index].max())
         to_tensor = lambda array: th.as_tensor(array, device=self.device)  # noqa: E731
         mask = (np.arange(steps)[None, :] < self.lengths[index, None]).astype(np.float32)
+        observations = {key: to_tensor(value[index, : steps + 1]) for key, value in self.observations.items()}
+        own = observations["own"]  # (B, T + 1, N, D)
+        if "others" in self.own_views:
+            observations["others"] = own[:, :, th.as_tensor(self._others, device=self.device)]
+        if "state" in self.own_views:
+            observations["state"] = own.flatten(start_dim=2)
         return EpisodeBatch(
-            observations={key: to_tensor(value[index, : steps + 1]) for key, value in self.observations.items()},
+            observations={key: observations[key] for key in self.obs_shapes},
             actions=to_tensor(self.actions[index, :steps]),
             rewards=to_tensor(self.rewards[index, :steps, None]),
             terminated=to_tensor(self.terminated[index, :steps, None]),

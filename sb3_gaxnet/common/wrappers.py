@@ -89,6 +89,11 @@ class PettingZooJointEnv(gym.Env):
     (as this wrapper's infos were the first agent's alone) keeps working; a key ``"agents"`` of
     the first agent's own info is only in ``info["agents"][first_agent]``.
 
+    **Replay**: the attribute ``own_views`` names the observation keys that are copies of ``own``
+    (``others`` with ``share_observations=True``, ``state`` for an env without ``state_space``);
+    the learners' episode replay stores ``own`` once and rebuilds them when it samples, so no
+    observation is stored N times.
+
     **Episodes** end when every agent is done (terminated if all terminated, else truncated);
     agents that leave early are not supported. The episode length the learners need is
     ``max_episode_steps`` if given, else the env's ``max_cycles`` (or ``max_episode_steps``)
@@ -172,6 +177,8 @@ class PettingZooJointEnv(gym.Env):
             observation["action_mask"] = spaces.Box(0.0, 1.0, shape=(n, self.n_actions), dtype=np.float32)
         self.observation_space = spaces.Dict(observation)
         self.action_space = spaces.MultiDiscrete([self.n_actions] * n)
+        #: observation keys built from ``own``: the learners' replay stores ``own`` only and rebuilds these
+        self.own_views = ("others",) * self.share_observations + ("state",) * (not self._has_state)
         self.max_episode_steps = max_episode_steps or self._find_max_cycles(env)
         self.render_mode = getattr(env, "render_mode", None)
 

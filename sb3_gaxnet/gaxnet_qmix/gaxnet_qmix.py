@@ -214,6 +214,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.priority_beta = priority_beta
         self.exploration_rate = exploration_initial_eps
         self.max_episode_steps: int | None = None
+        self.own_views: tuple[str, ...] = ()  # observation keys the env builds from "own" (not stored in the replay)
         self._last_target_update = 0
         self._rnn_state: tuple[np.ndarray, ...] | None = None
         if self.env is not None:
@@ -260,6 +261,14 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "or a max_episode_steps attribute"
         )
 
+    @staticmethod
+    def _declared_own_views(env: VecEnv) -> tuple[str, ...]:
+        """The observation keys the env builds from ``own`` (its ``own_views`` attribute; none if it has no such attribute)."""
+        try:
+            return tuple(env.get_attr("own_views")[0])
+        except AttributeError:
+            return ()
+
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
@@ -268,6 +277,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.policy = self.policy.to(self.device)
         if self.env is not None:
             self.max_episode_steps = self._infer_max_episode_steps(self.env)
+            self.own_views = self._declared_own_views(self.env)
         if self.replay_buffer is None and self.max_episode_steps is not None:
             self.replay_buffer = self._make_replay_buffer()
         self._convert_train_freq()
@@ -287,6 +297,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             max_episode_steps=self.max_episode_steps,  # type: ignore[arg-type]
             n_envs=self.n_envs,
             device=self.device,
+            own_views=self.own_views,
             **extra,
         )
 
@@ -305,8 +316,10 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self._adapt_to_agents(env)
         super().set_env(env, force_reset)
         self.max_episode_steps = self._infer_max_episode_steps(self.env)  # type: ignore[arg-type]
+        self.own_views = self._declared_own_views(self.env)  # type: ignore[arg-type]
         buffer = self.replay_buffer
-        if buffer is None or buffer.max_episode_steps != self.max_episode_steps or not buffer.fits(*self._spaces()):
+        fits = buffer is not None and buffer.fits(*self._spaces(), self.own_views)
+        if not fits or buffer.max_episode_steps != self.max_episode_steps:
             self.replay_buffer = self._make_replay_buffer()
         self._rnn_state = None
 

@@ -18,12 +18,14 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from sb3_gaxnet.reproduce.runs import HPARAMS, LEARNERS, SMOKE_OVERRIDES, VARIANTS, RunSpec, check_done, run_one
 
 DEFAULT_OUT = "benchmark_runs"
-SMOKE_OUT = "benchmark_runs_smoke"
+SMOKE_OUT = DEFAULT_OUT + "_smoke"
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -44,25 +46,38 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned by hand on seed 0); "
         "tuned: <algo>_tuned.yml (the recommended configurations, tuned on seeds 0 to 2)",
     )
-    parser.add_argument("--seeds", type=int, default=5, help="how many seeds: first-seed .. first-seed + n - 1")
-    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (10 for the held-out seeds 10 to 14)")
     parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
     parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
-    parser.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation during training")
+    add_run_arguments(parser, DEFAULT_OUT, eval_episodes=20)
+    smoke = {"seeds": 2, "episodes": 20, "eval_every": 10, "eval_episodes": 4, "final_episodes": 4}
+    return finish_run_arguments(parser, parser.parse_args(argv), DEFAULT_OUT, smoke)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser, default_out: str, eval_episodes: int) -> None:
+    """The arguments every benchmark command shares: seeds, evaluation sizes, workers, output, resuming."""
+    parser.add_argument("--seeds", type=int, default=5, help="how many seeds: first-seed .. first-seed + n - 1")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (10 for the held-out seeds 10 to 14)")
+    parser.add_argument("--eval-episodes", type=int, default=eval_episodes, help="episodes per evaluation during training")
     parser.add_argument("--final-episodes", type=int, default=100, help="episodes of the final evaluation")
     parser.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="parallel processes")
-    parser.add_argument("--out", help=f"output folder (default: {DEFAULT_OUT}, or {SMOKE_OUT} with --smoke)")
+    parser.add_argument("--out", help=f"output folder (default: {default_out}, or {default_out}_smoke with --smoke)")
     parser.add_argument("--aggregate-only", action="store_true", help="only rebuild tables and figures")
     parser.add_argument("--force", action="store_true", help="rerun finished runs whose settings differ")
-    parser.add_argument("--smoke", action="store_true", help="a tiny budget to check the pipeline (2 seeds, 20 episodes)")
-    args = parser.parse_args(argv)
+    parser.add_argument("--smoke", action="store_true", help="a tiny budget to check the pipeline (2 seeds)")
+
+
+def finish_run_arguments(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, default_out: str, smoke: dict[str, int]
+) -> argparse.Namespace:
+    """Apply ``--smoke`` (the budget ``smoke``, output ``<default_out>_smoke``) and the default ``--out``,
+    then exit with a usage error naming the first count out of range; returns ``args``."""
     if args.smoke:
-        args.seeds, args.episodes, args.eval_every, args.eval_episodes, args.final_episodes = 2, 20, 10, 4, 4
-    if args.out is None:
-        args.out = SMOKE_OUT if args.smoke else DEFAULT_OUT
+        for name, value in smoke.items():
+            setattr(args, name, value)
+    args.out = args.out or (f"{default_out}_smoke" if args.smoke else default_out)
     if args.first_seed < 0:
         parser.error(f"--first-seed must be >= 0, got {args.first_seed}")
-    for name in ("seeds", "episodes", "eval_every", "eval_episodes", "final_episodes", "workers"):
+    for name in (*smoke, "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     return args
@@ -90,7 +105,8 @@ def specs_of(args: argparse.Namespace) -> list[RunSpec]:
     ]
 
 
-def _todo(specs: list[RunSpec], force: bool) -> list[RunSpec]:
+def todo_of(specs: list[RunSpec], force: bool) -> list[RunSpec]:
+    """The runs of ``specs`` not finished yet (exits naming them if finished runs have other settings, unless ``force``)."""
     todo, refused = [], []
     for spec in specs:
         try:
@@ -112,12 +128,12 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     specs = specs_of(args)
     if not args.aggregate_only:
-        todo = _todo(specs, args.force)
+        todo = todo_of(specs, args.force)
         print(
             f"{len(specs)} runs, {len(specs) - len(todo)} already done, {len(todo)} to do on {args.workers} workers",
             flush=True,
         )
-        _run_all(todo, args.workers)
+        run_all(todo, args.workers)
     for variant in args.variants:
         for hparams in args.hparams:
             root = Path(args.out) / variant / hparams
@@ -144,20 +160,19 @@ def worker_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_exit_with, initargs=(os.getpid(),))
 
 
-def _run_all(todo: list[RunSpec], workers: int) -> None:
+def run_all(todo: list, workers: int, run: Callable[[Any], dict[str, Any]] = run_one) -> None:
+    """Run the specs ``todo`` with ``run`` on ``workers`` processes, a line per finished run."""
     from tqdm import tqdm
 
     if not todo:
         return
     with worker_pool(workers) as pool, tqdm(total=len(todo), unit="run") as bar:
-        futures = {pool.submit(run_one, spec): spec for spec in todo}
+        futures = {pool.submit(run, spec): spec for spec in todo}
         for future in concurrent.futures.as_completed(futures):
-            spec = futures[future]
             summary = future.result()
-            bar.write(
-                f"{spec.variant}/{spec.hparams}/{spec.learner}/seed_{spec.seed}: return {summary['return_mean']:.2f}, "
-                f"collisions {summary['collisions_per_episode']:.2f}, {summary['wall_time_s']:.0f} s"
-            )
+            collisions = summary.get("collisions_per_episode")
+            extra = "" if collisions is None else f", collisions {collisions:.2f}"
+            bar.write(f"{futures[future].path}: return {summary['return_mean']:.2f}{extra}, {summary['wall_time_s']:.0f} s")
             bar.update()
 
 

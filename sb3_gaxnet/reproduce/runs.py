@@ -1,8 +1,9 @@
 """The runs of ``python -m sb3_gaxnet.reproduce``: one learner x variant x seed, trained and evaluated.
 
 Learners: GAXNet (``GAXNetPolicy``), attention without exchange (``AttentionPolicy``), QMIX
-(``RNNPolicy``), parameter-sharing PPO (SuperSuit + SB3 PPO); references: the greedy chase and
-uniformly random play. Hyperparameters come from the packaged Zoo files (``zoo_configs/``, keyed by env id).
+(``RNNPolicy``), parameter-sharing PPO (SuperSuit + SB3 PPO) and its MAPPO-style variant with a
+state critic (:class:`sb3_gaxnet.ps_ppo.MAPPO`); references: the greedy chase and uniformly random
+play. Hyperparameters come from the packaged Zoo files (``zoo_configs/``, keyed by env id).
 
 A run writes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``: ``config.json`` (its
 :meth:`RunSpec.identity` and the hyperparameters), ``command.txt``, ``monitor.csv``,
@@ -37,13 +38,16 @@ VARIANTS = {
     "uav6": "UAVURLLC6-v0",
     "uav8": "UAVURLLC8-v0",
 }
-#: Learners: (Zoo file, policy override); PS-PPO and the references are handled apart.
+#: Learners: (Zoo file, policy override); the PPO learners and the references are handled apart.
 TRAINED = {
     "gaxnet": ("gaxnet_qmix", "GAXNetPolicy"),
     "attention": ("gaxnet_qmix", "AttentionPolicy"),
     "qmix": ("qmix", "RNNPolicy"),
     "ps_ppo": ("ppo", None),
+    "mappo": ("mappo", None),
 }
+#: Learners trained by SB3's PPO on the per-agent VecEnv of :func:`sb3_gaxnet.ps_ppo.make_ps_ppo_env`.
+PPO_LEARNERS = ("ps_ppo", "mappo")
 REFERENCES = ("greedy", "random")
 LEARNERS = (*TRAINED, *REFERENCES)
 LABELS = {
@@ -51,6 +55,7 @@ LABELS = {
     "attention": "Attention (no exchange)",
     "qmix": "QMIX",
     "ps_ppo": "PS-PPO",
+    "mappo": "MAPPO-style PPO",
     "greedy": "greedy chase",
     "random": "random",
 }
@@ -60,6 +65,7 @@ SMOKE_OVERRIDES = {
     "attention": (("batch_size", 4), ("buffer_size", 50)),
     "qmix": (("batch_size", 4), ("buffer_size", 50)),
     "ps_ppo": (("n_steps", 20), ("batch_size", 64)),
+    "mappo": (("n_steps", 20), ("batch_size", 64)),
 }
 #: ``--hparams`` -> suffix of the Zoo file: ``paper`` (Table I), ``fast`` (tuned by hand on seed 0),
 #: ``tuned`` (the recommended configurations, tuned by ``python -m sb3_gaxnet.tune`` on seeds 0 to 2).
@@ -98,10 +104,7 @@ class RunSpec:
         if self.learner in REFERENCES:
             return {}
         zoo_file, policy = TRAINED[self.learner]
-        if self.hparams != "paper":
-            if self.learner == "ps_ppo":
-                raise ValueError(f"PS-PPO has only the paper's settings (zoo_configs/ppo.yml), not --hparams {self.hparams}")
-            zoo_file += HPARAMS[self.hparams]
+        zoo_file += HPARAMS[self.hparams]
         params = {**load_hyperparams(zoo_file, self.env_id), **dict(self.overrides)}
         params.pop("n_timesteps", None)
         if policy is not None:
@@ -146,12 +149,14 @@ def env_kwargs(variant: str) -> dict[str, Any]:
     return dict(gym.spec(VARIANTS[variant]).kwargs)
 
 
-def _write_json(path: Path, data: Any) -> None:
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` as JSON, atomically."""
     atomic_save(path, lambda target: Path(target).write_text(json.dumps(data, indent=2, default=str)), "json")
 
 
 def check_done(spec: RunSpec) -> bool:
-    """Whether ``spec`` has finished: its ``summary.json`` exists and holds the same identity.
+    """Whether ``spec`` has finished: its ``summary.json`` exists and holds the same identity (any spec
+    with a ``path`` and an ``identity()``, e.g. :class:`~sb3_gaxnet.reproduce.cooperative.CooperativeRunSpec`).
 
     :raises ValueError: a finished run at the same path has another identity (the message names the differences)
     """
@@ -182,7 +187,7 @@ def _save_result(path: Path, result, extra: dict[str, Any]) -> dict[str, Any]:
     }
     np.savez_compressed(path / "final.npz", **arrays)
     summary = {**result.summary(), **extra}
-    _write_json(path / "summary.json", summary)
+    write_json(path / "summary.json", summary)
     return summary
 
 
@@ -210,13 +215,13 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     start = time.time()
     identity = spec.identity()
     (path / "command.txt").write_text(_command(spec) + "\n")
-    _write_json(path / "config.json", {**identity, "out": spec.out})
+    write_json(path / "config.json", {**identity, "out": spec.out})
     if spec.learner in REFERENCES:
         policy = GreedyChasePolicy(config) if spec.learner == "greedy" else RandomPolicy(spec.seed)
         result = evaluate(policy, spec.final_episodes, seed=FINAL_SEED, config=config)
     else:
-        model, actor = _build(spec, config)
-        agents_per_entry = config.n_uavs if spec.learner == "ps_ppo" else 1  # PS-PPO: one VecEnv entry per UAV
+        model, actor = build_learner(spec.learner, spec.hyperparams(), spec.seed, config, str(path / "monitor.csv"))
+        agents_per_entry = config.n_uavs if spec.learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
         callback = _EvaluationCallback(spec, config, actor, agents_per_entry)
         model.learn(spec.episodes * config.episode_length * agents_per_entry, callback=callback)
         result = evaluate(actor(model), spec.final_episodes, seed=FINAL_SEED, config=config)
@@ -224,60 +229,80 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     return _save_result(path, result, extra)
 
 
-class _EvaluationCallback(BaseCallback):
-    """Greedy evaluation (and an atomic checkpoint) every ``eval_every`` completed training iterations."""
+class PeriodicEvaluation(BaseCallback):
+    """Calls ``evaluation(episodes)`` after every ``every`` completed training episodes and at the end of
+    the ``budget`` (in episodes), and once at the start if ``at_start``. An episode is counted when it
+    ends in a VecEnv entry, divided by ``agents_per_entry`` (PPO's VecEnv has one entry per agent)."""
 
-    def __init__(self, spec: RunSpec, config: UAVURLLCConfig, actor, agents_per_entry: int) -> None:
+    def __init__(self, every: int, budget: int, agents_per_entry: int, evaluation, at_start: bool = False) -> None:
         super().__init__()
-        self.spec, self.config, self.actor, self.agents_per_entry = spec, config, actor, agents_per_entry
-        self.episodes, self.iterations, self.curve = 0, [], []
+        self.every, self.budget, self.agents_per_entry = every, budget, agents_per_entry
+        self.evaluation, self.at_start = evaluation, at_start
+        self.episodes, self.evaluated = 0, -1
 
     def _evaluate(self) -> None:
-        from sb3_gaxnet.evaluation import evaluate
-
-        result = evaluate(self.actor(self.model), self.spec.eval_episodes, seed=EVAL_SEED, config=self.config)
-        self.iterations.append(self.episodes)
-        self.curve.append(result.returns)
-        path = self.spec.path
-        np.savez(path / "evaluations.npz", iterations=np.array(self.iterations), returns=np.array(self.curve))
-        self.model.save(path / "model.zip")
-        _write_json(path / "progress.json", {"iteration": self.episodes, "return": float(result.returns.mean())})
+        self.evaluated = self.episodes
+        self.evaluation(self.episodes)
 
     def _on_training_start(self) -> None:
-        self._evaluate()
+        if self.at_start:
+            self._evaluate()
 
     def _on_step(self) -> bool:
         finished = int(np.sum(self.locals["dones"]))
         if finished:
-            before = self.episodes // self.spec.eval_every
+            before = self.episodes // self.every
             self.episodes += finished // self.agents_per_entry
-            due = self.episodes // self.spec.eval_every > before or self.episodes >= self.spec.episodes
-            if due and self.iterations[-1] != self.episodes:
+            due = self.episodes // self.every > before or self.episodes >= self.budget
+            if due and self.evaluated != self.episodes:
                 self._evaluate()
         return True
 
 
-def _build(spec: RunSpec, config: UAVURLLCConfig):
-    """The model and a function making its joint-env actor."""
+class _EvaluationCallback(PeriodicEvaluation):
+    """Greedy evaluation (and an atomic checkpoint) at the start and every ``eval_every`` completed training iterations."""
+
+    def __init__(self, spec: RunSpec, config: UAVURLLCConfig, actor, agents_per_entry: int) -> None:
+        super().__init__(spec.eval_every, spec.episodes, agents_per_entry, self._save_evaluation, at_start=True)
+        self.spec, self.config, self.actor = spec, config, actor
+        self.iterations, self.curve = [], []
+
+    def _save_evaluation(self, episodes: int) -> None:
+        from sb3_gaxnet.evaluation import evaluate
+
+        result = evaluate(self.actor(self.model), self.spec.eval_episodes, seed=EVAL_SEED, config=self.config)
+        self.iterations.append(episodes)
+        self.curve.append(result.returns)
+        path = self.spec.path
+        np.savez(path / "evaluations.npz", iterations=np.array(self.iterations), returns=np.array(self.curve))
+        self.model.save(path / "model.zip")
+        write_json(path / "progress.json", {"iteration": episodes, "return": float(result.returns.mean())})
+
+
+def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVURLLCConfig, monitor_file: str | None = None):
+    """A trained learner's model on the task ``config`` with the Zoo-style hyperparameters ``params``
+    (their ``env_kwargs`` are expected in ``config``), and a function making its joint-env actor."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from sb3_gaxnet.zoo import constructor_arguments
 
-    params, n_envs, _ = constructor_arguments(spec.hyperparams())  # the env options are in ``config``
-    monitor = str(spec.path / "monitor.csv")
-    if spec.learner == "ps_ppo":
+    arguments, n_envs, _ = constructor_arguments(params)
+    if learner in PPO_LEARNERS:
         from stable_baselines3 import PPO
 
-        from sb3_gaxnet.ps_ppo import SharedPolicyActor, make_ps_ppo_env
+        from sb3_gaxnet.ps_ppo import MAPPO, SharedPolicyActor, make_ps_ppo_env
 
-        env = make_ps_ppo_env(n_envs, seed=spec.seed, **env_kwargs(spec.variant))
-        env = VecMonitor(env.venv, filename=monitor)  # replace the plain VecMonitor by one that writes the file
-        model = PPO(params.pop("policy"), env, seed=spec.seed, device="cpu", **params)
-        return model, SharedPolicyActor
+        normalize = arguments.pop("normalize", False)
+        with_state = learner == "mappo"
+        env = make_ps_ppo_env(
+            n_envs, seed=seed, with_state=with_state, normalize=normalize, monitor_file=monitor_file, config=config
+        )
+        algorithm = MAPPO if with_state else PPO
+        return algorithm(arguments.pop("policy"), env, seed=seed, device="cpu", **arguments), SharedPolicyActor
     from sb3_gaxnet import GAXNetQMIX
     from uav_urllc import UAVURLLCVecEnv
 
     venv = UAVURLLCVecEnv(n_envs, config=config)
-    venv.seed(spec.seed)
-    model = GAXNetQMIX(env=VecMonitor(venv, filename=monitor), seed=spec.seed, device="cpu", **params)
+    venv.seed(seed)
+    model = GAXNetQMIX(env=VecMonitor(venv, filename=monitor_file), seed=seed, device="cpu", **arguments)
     return model, lambda m: m

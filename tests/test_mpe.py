@@ -1,0 +1,87 @@
+"""MPE's cooperative navigation as a joint env, and the cooperative benchmark command on it."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sb3_gaxnet  # noqa: F401  (registers MPESimpleSpread-v4)
+from sb3_gaxnet import GAXNetQMIX
+from sb3_gaxnet.evaluation import RandomPolicy
+from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID, make_simple_spread, spread_pair_features
+from sb3_gaxnet.reproduce import cooperative
+
+mpe2 = pytest.importorskip("mpe2")
+
+
+def test_simple_spread_is_decentralised_with_relative_positions():
+    env = gym.make(SIMPLE_SPREAD_ID)
+    obs, _ = env.reset(seed=4)
+    assert obs["own"].shape == (3, 18) and obs["others"].shape == (3, 2, 2) and obs["state"].shape == (54,)
+    assert env.unwrapped.max_episode_steps == 25 and env.unwrapped.own_views == ()
+    world = env.unwrapped.env.unwrapped.world
+    positions = np.array([agent.state.p_pos for agent in world.agents])
+    for n, others in enumerate([[1, 2], [0, 2], [0, 1]]):
+        # agent n's pairwise features are where the others are, relative to n, read from n's own observation
+        np.testing.assert_allclose(obs["others"][n], positions[others] - positions[n], rtol=1e-5, atol=1e-6)
+        np.testing.assert_array_equal(obs["observable"][n], [1, 1])
+    with pytest.raises(ValueError, match="6N values, got 7"):
+        spread_pair_features(np.zeros(7, np.float32), 0)
+
+
+def test_simple_spread_reward_is_the_sum_over_agents():
+    joint = make_simple_spread()
+    reference = mpe2.simple_spread_v4.parallel_env(N=3, max_cycles=25, continuous_actions=False)
+    joint.reset(seed=2)
+    reference.reset(seed=2)
+    for t in range(25):
+        action = np.array([t % 5, (t + 1) % 5, (t + 3) % 5])
+        _, reward, terminated, truncated, info = joint.step(action)
+        _, rewards, _, _, _ = reference.step({agent: int(a) for agent, a in zip(reference.possible_agents, action)})
+        assert reward == pytest.approx(sum(rewards.values()))
+        assert set(info["agents"]) == set(reference.possible_agents)
+    assert truncated and not terminated  # the time limit is a truncation
+    assert make_simple_spread(reward="mean").reward == "mean"
+
+
+def test_gaxnet_trains_on_simple_spread():
+    model = GAXNetQMIX(SIMPLE_SPREAD_ID, batch_size=4, buffer_size=20, seed=0, policy_kwargs={"share_parameters": True})
+    model.learn(150)
+    assert model._n_updates > 0
+
+
+def test_vdn_is_qmix_with_the_sum_mixer():
+    spec = lambda learner: cooperative.CooperativeRunSpec(learner, SIMPLE_SPREAD_ID, 0, 10, 5, 1, 1, "out")  # noqa: E731
+    qmix, vdn = spec("qmix").hyperparams(), spec("vdn").hyperparams()
+    assert qmix.pop("mixer") == "qmix" and vdn.pop("mixer") == "vdn"
+    assert qmix == vdn
+    assert spec("gaxnet").hyperparams()["policy"] == "GAXNetPolicy" and spec("random").hyperparams() == {}
+
+
+def test_the_cooperative_benchmark_end_to_end(tmp_path, capsys):
+    argv = ["--smoke", "--learners", "qmix", "random", "--workers", "1", "--out", str(tmp_path)]  # 2 seeds
+    cooperative.main(argv)
+    root = tmp_path / SIMPLE_SPREAD_ID
+    run = root / "qmix" / "seed_0"
+    summary = json.loads((run / "summary.json").read_text())
+    with np.load(run / "evaluations.npz") as data:
+        assert data["steps"][0] == 0 and data["steps"][-1] == summary["identity"]["steps"]
+        assert data["returns"].shape[1] == summary["identity"]["eval_episodes"]
+    assert np.load(run / "final.npz")["returns"].mean() == pytest.approx(summary["return_mean"])
+    table = (root / "results.md").read_text()
+    assert "| QMIX | 2 |" in table and "| random | 2 |" in table
+    assert (root / "figures" / "learning_curves.png").stat().st_size > 0
+    assert (root / "seeds.csv").read_text().splitlines()[0] == "learner,seed,return"
+    capsys.readouterr()
+    stamp = (run / "summary.json").stat().st_mtime_ns
+    cooperative.main(argv)  # finished runs are kept
+    assert "4 already done, 0 to do" in capsys.readouterr().out
+    assert (run / "summary.json").stat().st_mtime_ns == stamp
+
+
+def test_evaluation_episodes_are_seeded():
+    first = cooperative.evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
+    again = cooperative.evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
+    np.testing.assert_array_equal(first, again)
+    assert first.shape == (3,) and len(set(first.tolist())) == 3
