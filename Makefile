@@ -12,7 +12,7 @@ export MKL_NUM_THREADS ?= 1
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev,zoo,docs,mpe]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[dev,zoo,docs,mpe,lbf]"
 	@touch $(STAMP)
 
 install: $(STAMP)

@@ -76,12 +76,19 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
     return value
 
 
-def load_hyperparams(name: str, env_id: str) -> dict[str, Any]:
+def load_hyperparams(name: str, env_id: str, fallback: str | None = "UAVURLLC-v0") -> dict[str, Any]:
     """The hyperparameters of ``env_id`` in the packaged file ``zoo_configs/<name>.yml`` (falling back to
-    ``UAVURLLC-v0``), as constructor arguments: ``policy_kwargs`` parsed, ``train_freq`` a tuple."""
+    the entry ``fallback`` unless it is None), as constructor arguments: ``policy_kwargs`` parsed,
+    ``train_freq`` a tuple.
+
+    :raises KeyError: the file has no entry for ``env_id`` (nor ``fallback``)
+    """
     with open(config_path(name)) as f:
         table = yaml.safe_load(f)
-    params = dict(table.get(env_id) or table["UAVURLLC-v0"])
+    entry = table.get(env_id) or (table.get(fallback) if fallback is not None else None)
+    if entry is None:
+        raise KeyError(f"zoo_configs/{name}.yml has no entry for {env_id!r}; its entries are {sorted(table)}")
+    params = dict(entry)
     if isinstance(params.get("policy_kwargs"), str):
         params["policy_kwargs"] = parse_policy_kwargs(params["policy_kwargs"])
     if isinstance(params.get("train_freq"), list):

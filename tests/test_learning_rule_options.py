@@ -134,3 +134,32 @@ def test_the_learner_updates_priorities_and_weights_its_loss():
     unweighted, _, _ = model._loss(batch._replace(weights=None))
     assert priorities.shape == (4,) and np.all(priorities >= 0)
     assert loss.item() <= unweighted.item() + 1e-6  # weights are at most 1
+
+
+def test_advantage_learning_lowers_the_targets_by_the_action_gap():
+    model = _collected(0.0)
+    batch = model.replay_buffer.sample(4)
+    obs, mask = batch.observations, batch.mask
+    _, plain, _ = model._loss(batch)
+    model.advantage_coef = 0.5
+    _, lowered, _ = model._loss(batch)
+    with th.no_grad():
+        target_q = model.q_net_target.unroll(obs, batch.actions)[:, :-1]
+        gap = model._action_gap(target_q, batch.actions, obs["state"][:, :-1], None)
+        greedy = target_q.argmax(dim=-1)
+        no_gap = model._action_gap(target_q, greedy, obs["state"][:, :-1], None)
+    assert bool((gap >= -1e-6).all()) and float((gap * mask).sum()) > 0  # random actions are worse than the best
+    th.testing.assert_close(no_gap, th.zeros_like(no_gap))  # the best actions have no gap
+    expected = plain["target_mean"] - 0.5 * float((gap * mask).sum() / mask.sum())
+    assert lowered["target_mean"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_advantage_learning_counts_only_available_actions():
+    model = _collected(0.0)
+    target_q = th.tensor([[[[1.0, 5.0, 2.0]] * 4]])  # (B=1, T=1, N=4, A=3); action 1 would be best
+    available = th.tensor([[[[True, False, True]] * 4] * 2])  # (B, T+1, N, A): action 1 unavailable
+    state = th.zeros(1, 1, model.observation_space["state"].shape[0])
+    gap = model._action_gap(target_q, th.full((1, 1, 4), 2), state, available)  # action 2 is the best available
+    th.testing.assert_close(gap, th.zeros_like(gap))
+    with pytest.raises(ValueError, match=r"advantage_coef must be in \[0, 1\), got 1.0"):
+        GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), advantage_coef=1.0)

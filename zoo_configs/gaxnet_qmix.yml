@@ -35,7 +35,7 @@ UAVURLLC8-v0: *paper
 # MPE cooperative navigation (sb3_gaxnet.mpe, the mpe extra), NOT TUNED: the learning rule of QMIX's entry
 # (qmix.yml, EPyMARL's MPE settings with TD(0.6)), with GAXNet's attention over the other agents' relative
 # positions, read from each agent's own observation, and shared parameters with agent ids.
-MPESimpleSpread-v4:
+MPESimpleSpread-v4: &cooperative
   n_timesteps: !!float 2e5
   policy: 'GAXNetPolicy'
   n_envs: 8
@@ -55,3 +55,6 @@ MPESimpleSpread-v4:
   mixer: 'qmix'
   td_lambda: 0.6
   policy_kwargs: "dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=True)"
+
+# Level-Based Foraging (sb3_gaxnet.lbf, the lbf extra), NOT TUNED and NOT BENCHMARKED: the MPE entry's settings.
+LBF-Foraging-8x8-2p-2f-coop-v3: *cooperative

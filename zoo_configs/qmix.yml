@@ -38,7 +38,7 @@ UAVURLLC8-v0: *paper
 # GRU with shared parameters and agent ids, gamma 0.99), with pymarl2's TD(lambda = 0.6) targets and 8
 # environments of 4 updates per round (0.5 updates per episode). VDN in python -m sb3_gaxnet.reproduce.cooperative
 # is this entry with mixer: vdn; GAXNet's entry (gaxnet_qmix.yml) has the same learning rule.
-MPESimpleSpread-v4:
+MPESimpleSpread-v4: &cooperative
   n_timesteps: !!float 2e5
   policy: 'RNNPolicy'
   n_envs: 8
@@ -58,3 +58,6 @@ MPESimpleSpread-v4:
   mixer: 'qmix'
   td_lambda: 0.6
   policy_kwargs: "dict(hidden_dim=64, share_parameters=True, last_action=True)"
+
+# Level-Based Foraging (sb3_gaxnet.lbf, the lbf extra), NOT TUNED and NOT BENCHMARKED: the MPE entry's settings.
+LBF-Foraging-8x8-2p-2f-coop-v3: *cooperative

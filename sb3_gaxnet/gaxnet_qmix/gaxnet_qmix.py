@@ -96,6 +96,10 @@ class GAXNetQMIX(OffPolicyAlgorithm):
     :param shaping_potential: Phi, a function of a batch of joint observations (torch tensors
         ``(..., *shape)`` per key) to ``(...)``; default: the env's ``shaping_potential`` attribute
         (the UAV task declares ``-sum_n max(d_n - d_c, 0) / L``)
+    :param advantage_coef: alpha of advantage learning (Bellemare et al. 2016, "Increasing the Action
+        Gap"): the targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the
+        greedy joint action minus that of the action taken, so that a worse action's value falls
+        below the best one's; 0 (default, the paper's) leaves the targets alone
     :param prioritized_replay: replay episodes by priority (their mean absolute TD error), with
         importance-sampling weights (:class:`~sb3_gaxnet.common.buffers.PrioritizedEpisodeReplayBuffer`)
     :param priority_alpha: alpha of the prioritised replay (0: uniform)
@@ -143,6 +147,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         double_q: bool = True,
         shaping_coef: float = 0.0,
         shaping_potential: Callable[[dict[str, th.Tensor]], th.Tensor] | None = None,
+        advantage_coef: float = 0.0,
         prioritized_replay: bool = False,
         priority_alpha: float = 0.6,
         priority_beta: float = 0.4,
@@ -167,6 +172,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         _check_hyperparameters(gamma, exploration_initial_eps, exploration_final_eps, exploration_fraction, gradient_steps)
         if shaping_coef < 0:
             raise ValueError(f"shaping_coef must be >= 0, got {shaping_coef}")
+        if not 0.0 <= advantage_coef < 1.0:
+            raise ValueError(f"advantage_coef must be in [0, 1), got {advantage_coef}")
         if not 0.0 <= priority_beta <= 1.0:
             raise ValueError(f"priority_beta must be in [0, 1], got {priority_beta}")
         if not 0.0 <= td_lambda <= 1.0:
@@ -209,6 +216,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.double_q = double_q
         self.shaping_coef = shaping_coef
         self.shaping_potential = shaping_potential
+        self.advantage_coef = advantage_coef
         self.prioritized_replay = prioritized_replay
         self.priority_alpha = priority_alpha
         self.priority_beta = priority_beta
@@ -510,13 +518,18 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         q = self.q_net.unroll(obs, actions)  # (B, T+1, N, A)
         q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
         with th.no_grad():
-            target_q = self.q_net_target.unroll(obs, actions)[:, 1:]
+            all_target_q = self.q_net_target.unroll(obs, actions)  # (B, T+1, N, A)
+            available = obs["action_mask"] > 0 if "action_mask" in obs else None
+            target_q = all_target_q[:, 1:]
             chooser = q.detach()[:, 1:] if self.double_q else target_q
-            if "action_mask" in obs:
-                chooser = chooser.masked_fill(obs["action_mask"][:, 1:] <= 0, -th.inf)
+            if available is not None:
+                chooser = chooser.masked_fill(~available[:, 1:], -th.inf)
             next_q = target_q.gather(-1, chooser.argmax(dim=-1, keepdim=True)).squeeze(-1)  # (B, T, N)
             next_value = self.mixer_net_target(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
             targets = self._td_targets(batch, next_value, self._training_rewards(batch))
+            if self.advantage_coef > 0.0:
+                gap = self._action_gap(all_target_q[:, :-1], actions, obs["state"][:, :-1], available)
+                targets = targets - self.advantage_coef * gap
         q_tot = self.mixer_net(q_taken, obs["state"][:, :-1])
         mask = batch.mask.expand_as(q_tot)
         td_error = (q_tot - targets) * mask
@@ -530,6 +543,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "td_error_abs": float(td_error.abs().sum().item() / n_real),
         }
         return loss, stats, priorities
+
+    def _action_gap(self, target_q: th.Tensor, actions: th.Tensor, state: th.Tensor, available: th.Tensor | None) -> th.Tensor:
+        """V'(s) - Q'(s, a) of advantage learning: the target mixer's value of every agent's best available
+        action minus that of the actions taken, ``(B, T, 1)`` (or per agent without a mixer); >= 0, the
+        mixer being monotonic. Rows without an available action (padding) count the action taken as best."""
+        taken = target_q.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+        if available is not None:
+            target_q = target_q.masked_fill(~available[:, :-1], -th.inf)
+        best = target_q.max(dim=-1).values
+        best = th.where(th.isinf(best), taken, best)
+        return self.mixer_net_target(best, state) - self.mixer_net_target(taken, state)
 
     def _training_rewards(self, batch: EpisodeBatch) -> th.Tensor:
         """The rewards the targets use: the env's, plus c (gamma Phi(s') - Phi(s)) with shaping (Phi(s') = 0 after

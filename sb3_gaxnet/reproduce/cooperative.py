@@ -73,7 +73,7 @@ class CooperativeRunSpec:
         if LEARNERS[self.learner] is None:
             return {}
         zoo_file, overrides = LEARNERS[self.learner]
-        params = {**load_hyperparams(zoo_file, self.env_id), **overrides, **dict(self.overrides)}
+        params = {**load_hyperparams(zoo_file, self.env_id, fallback=None), **overrides, **dict(self.overrides)}
         params.pop("n_timesteps", None)
         return params
 
