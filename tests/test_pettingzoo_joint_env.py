@@ -259,6 +259,23 @@ def test_infos_of_agents_that_report_none():
     assert info == {"agents": {"a0": {}, "a1": {"x": 1}, "a2": {}}}
 
 
+def test_every_agents_info_reaches_the_learners_callbacks():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Infos(BaseCallback):
+        def _on_step(self) -> bool:
+            self.seen = [*getattr(self, "seen", []), *self.locals["infos"]]
+            return True
+
+    model = GAXNetQMIX("RNNPolicy", PettingZooJointEnv(ScriptedEnv()), batch_size=2, buffer_size=10, seed=0)
+    callback = Infos()
+    model.learn(9, callback=callback)
+    assert len(callback.seen) == 9
+    for info in callback.seen:
+        assert set(info["agents"]) == {"a0", "a1", "a2"}
+        assert [info["agents"][f"a{i}"]["who"] for i in range(3)] == [0, 1, 2]
+
+
 # ------------------------------------------------------------------ learners
 
 
