@@ -35,8 +35,6 @@ from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, PPO_LEARNERS, TRAIN
 
 #: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
 LEARNERS = TRAINED
-#: The policy of each PPO learner (the value learners' is in :data:`LEARNERS`).
-PPO_POLICIES = {"ps_ppo": "MlpPolicy", "mappo": "StateCriticPolicy"}
 DEFAULT_OUT = "docs/results/tuning"
 #: Target-network updates: a hard copy every k episodes, or Polyak averaging after every rollout.
 TARGET_UPDATES = {
@@ -192,9 +190,12 @@ PPO_DEFAULTS = {
 
 def trial_hyperparams(learner: str, trial) -> dict[str, Any]:
     """The Zoo-style hyperparameters (with the policy) a trial draws from ``learner``'s search space."""
-    if learner in PPO_LEARNERS:
-        return {"policy": PPO_POLICIES[learner], **sample_ppo_hyperparams(trial)}
-    return {"policy": LEARNERS[learner][1], **sample_hyperparams(trial)}
+    from sb3_gaxnet.zoo import load_hyperparams
+
+    zoo_file, policy = LEARNERS[learner]
+    if learner in PPO_LEARNERS:  # the policy of the learner's Zoo file (MlpPolicy, StateCriticPolicy)
+        return {"policy": load_hyperparams(zoo_file, "UAVURLLC-v0")["policy"], **sample_ppo_hyperparams(trial)}
+    return {"policy": policy, **sample_hyperparams(trial)}
 
 
 def enqueued_trials(learner: str) -> list[dict[str, Any]]:
@@ -392,18 +393,21 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], epis
     import yaml
 
     from sb3_gaxnet.zoo import load_hyperparams
+    from uav_urllc import UAVURLLCConfig
 
     zoo_algo = LEARNERS[args.learner][0]
     params = dict(params)
-    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: 4 per slot
-        fixed: dict[str, Any] = {"n_timesteps": float(episodes * 20 * 4)}
+    config = UAVURLLCConfig()
+    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: N per slot
+        n_timesteps = episodes * config.episode_length * config.n_uavs
+        fixed: dict[str, Any] = {}
         policy_kwargs = params.pop("policy_kwargs")
     else:  # the network sizes the studies keep fixed: those of the paper's Zoo file
-        fixed = {"n_timesteps": float(episodes * 20), "buffer_size": 5000, "learning_starts": 0}
-        fixed.update(train_freq=[1, "episode"], max_grad_norm=10, mixer="qmix")
+        n_timesteps = episodes * config.episode_length
+        fixed = {"buffer_size": 5000, "learning_starts": 0, "train_freq": [1, "episode"], "max_grad_norm": 10, "mixer": "qmix"}
         policy_kwargs = {**load_hyperparams(zoo_algo, "UAVURLLC-v0")["policy_kwargs"], **params.pop("policy_kwargs")}
     entry = {
-        "n_timesteps": fixed.pop("n_timesteps"),
+        "n_timesteps": float(n_timesteps),
         "policy": params.pop("policy"),
         "n_envs": params.pop("n_envs"),
         **fixed,

@@ -73,6 +73,7 @@ class EpisodeReplayBuffer:
         self.n_agents = len(action_space.nvec)
         self.own_views = tuple(key for key in OWN_VIEWS if key in own_views)
         self._others = other_agents(self.n_agents)
+        self._others_tensor = th.as_tensor(self._others, device=self.device)
         stored = {key: shape for key, shape in self.obs_shapes.items() if key not in self.own_views}
         steps = max_episode_steps
         self.observations = {key: np.zeros((buffer_size, steps + 1, *shape), np.float32) for key, shape in stored.items()}
@@ -98,6 +99,8 @@ class EpisodeReplayBuffer:
 
     def _check_views(self, obs: dict[str, np.ndarray]) -> None:
         """Raise if an observation declared a view of ``own`` is not one (the env's ``own_views`` is wrong)."""
+        if not self.own_views:
+            return
         own = np.asarray(obs["own"])
         for key in self.own_views:
             rebuilt = own[:, self._others] if key == "others" else own.reshape(own.shape[0], -1)
@@ -189,7 +192,7 @@ class EpisodeReplayBuffer:
         observations = {key: to_tensor(value[index, : steps + 1]) for key, value in self.observations.items()}
         own = observations["own"]  # (B, T + 1, N, D)
         if "others" in self.own_views:
-            observations["others"] = own[:, :, th.as_tensor(self._others, device=self.device)]
+            observations["others"] = own[:, :, self._others_tensor]
         if "state" in self.own_views:
             observations["state"] = own.flatten(start_dim=2)
         return EpisodeBatch(

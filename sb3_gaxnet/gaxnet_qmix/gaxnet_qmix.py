@@ -269,14 +269,6 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "or a max_episode_steps attribute"
         )
 
-    @staticmethod
-    def _declared_own_views(env: VecEnv) -> tuple[str, ...]:
-        """The observation keys the env builds from ``own`` (its ``own_views`` attribute; none if it has no such attribute)."""
-        try:
-            return tuple(env.get_attr("own_views")[0])
-        except AttributeError:
-            return ()
-
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
@@ -285,7 +277,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.policy = self.policy.to(self.device)
         if self.env is not None:
             self.max_episode_steps = self._infer_max_episode_steps(self.env)
-            self.own_views = self._declared_own_views(self.env)
+            self.own_views = tuple(declared_attribute(self.env, "own_views") or ())
         if self.replay_buffer is None and self.max_episode_steps is not None:
             self.replay_buffer = self._make_replay_buffer()
         self._convert_train_freq()
@@ -324,7 +316,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self._adapt_to_agents(env)
         super().set_env(env, force_reset)
         self.max_episode_steps = self._infer_max_episode_steps(self.env)  # type: ignore[arg-type]
-        self.own_views = self._declared_own_views(self.env)  # type: ignore[arg-type]
+        self.own_views = tuple(declared_attribute(self.env, "own_views") or ())  # type: ignore[arg-type]
         buffer = self.replay_buffer
         fits = buffer is not None and buffer.fits(*self._spaces(), self.own_views)
         if not fits or buffer.max_episode_steps != self.max_episode_steps:
