@@ -21,6 +21,7 @@ import numpy as np
 from sb3_gaxnet.gaxnet_qmix import GAXNetQMIX
 from sb3_gaxnet.gaxnet_qmix.policies import MultiAgentQPolicy
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore
+from uav_urllc.core import ACTION_VECTORS
 from uav_urllc.spaces import other_agents
 
 
@@ -72,6 +73,21 @@ class EvaluationResult:
         inside = self.agent_in_range
         return np.where(inside.any(axis=1), inside.argmax(axis=1), inside.shape[1])
 
+    @property
+    def approach_detour(self) -> np.ndarray:
+        """(E, N) metres UAV n lost before its arrival against the best move of each slot: the sum over
+        its slots before :attr:`agent_arrival` of its distance to the user after the slot minus the least
+        distance any of the 8 moves would have left (the user's next position known). 0 for a UAV that
+        always flew the greedy line; a slot pressed against a wall costs up to a whole step."""
+        cfg = self.config
+        start = self.positions[:, :-1]  # (E, T, N, 2)
+        moves = np.clip(start[..., None, :] + ACTION_VECTORS * cfg.uav_step, 0.0, cfg.grid_size)  # (E, T, N, 8, 2)
+        target = self.target[:, 1:, None, :]
+        best = np.linalg.norm(moves - target[..., None, :], axis=-1).min(axis=-1)
+        lost = np.linalg.norm(self.positions[:, 1:] - target, axis=-1) - best
+        before = np.arange(lost.shape[1])[None, :, None] < self.agent_arrival[:, None, :]
+        return (lost * before).sum(axis=1)
+
     def _slots_out_after_arrival(self) -> np.ndarray:
         """(E, N) slots in which UAV n is out of range after its arrival (it lost the user again)."""
         inside = self.agent_in_range
@@ -107,6 +123,8 @@ class EvaluationResult:
             "agent_arrival_slot": float(self.agent_arrival.mean()),
             "agent_arrival_slot_last": float(self.agent_arrival.max(axis=1).mean()),
             "agent_slots_out_after_arrival": float(self._slots_out_after_arrival().mean()),
+            "approach_detour_m": float(self.approach_detour.mean()),
+            "approach_detour_m_worst": float(self.approach_detour.mean(axis=0).max()),
             "latency_ok_frac": float(self.latency_ok.mean()),
             "reliability_ok_frac": float(self.reliability_ok.mean()),
             "reliability_ok_frac_after_arrival": float(self.reliability_ok[after].mean()) if after.any() else float("nan"),

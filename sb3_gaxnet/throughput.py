@@ -7,8 +7,11 @@ numbers with the machine. Nothing here is a test: run it by hand.
   the batched core at B = 1, 64, 1024 (actions, step, observations), the batched SB3 ``VecEnv``
   (with its per-environment info dicts), and a Python loop over 1024 single envs for the ratio;
 * training: environment steps per second while training and updates per second at the paper's
-  batch of 64 episodes, with 1 and 16 batched envs, for each policy; inference latency of one
-  agent's decision (batch 1, decentralised);
+  batch of 64 episodes, with 1 and 16 batched envs, for each policy, with the FLOPs of one update
+  (torch's ``FlopCounterMode``) and the achieved GFLOP/s against a dense 512 x 512 matmul measured in
+  the same run; inference latency of one agent's decision (batch 1, decentralised);
+* the cost of one GAXNet update against the batch of episodes (1 to 320), the bound on what training
+  several replicas as one batched computation can save here;
 * ``--full-run``: the wall time of the paper's whole run (5 000 iterations), measured.
 """
 
@@ -105,12 +108,36 @@ def bench_envs(seconds: float) -> dict[str, float]:
     return results
 
 
+def matmul_peak(seconds: float, size: int = 512) -> float:
+    """GFLOP/s of a dense ``size x size`` float32 matmul on this process's torch threads: the yardstick
+    of the update figures (what the same FLOPs would cost at the machine's best)."""
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+
+    def matmul() -> int:
+        for _ in range(10):
+            a @ b
+        return 10
+
+    return _rate(matmul, seconds) * 2 * size**3 / 1e9
+
+
+def _flops(work: Callable[[], int]) -> int:
+    """FLOPs of one call of ``work``, counted by torch's ``FlopCounterMode`` (matrix products only)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        work()
+    return counter.get_total_flops()
+
+
 def bench_training(seconds: float) -> dict[str, float]:
     from sb3_gaxnet import GAXNetQMIX
     from sb3_gaxnet.gaxnet_qmix.decentralized import decentralized_agents, local_observation
     from uav_urllc import make_uav_vec_env
 
-    results = {}
+    results = {"dense matmul peak [GFLOP/s]": matmul_peak(seconds)}
     for policy in ("GAXNetPolicy", "AttentionPolicy", "RNNPolicy"):
         for n_envs in (1, 16):
             model = GAXNetQMIX(policy, make_uav_vec_env(n_envs, seed=0), batch_size=64, buffer_size=5000, seed=0, device="cpu")
@@ -124,7 +151,14 @@ def bench_training(seconds: float) -> dict[str, float]:
             model.train(1, 64)
             return 1
 
-        results[f"{policy}: updates/s (batch 64 episodes)"] = _rate(update, seconds)
+        rate = _rate(update, seconds)
+        flops = _flops(update)
+        results[f"{policy}: updates/s (batch 64 episodes)"] = rate
+        results[f"{policy}: ms per update"] = 1000.0 / rate
+        results[f"{policy}: GFLOP per update"] = flops / 1e9
+        results[f"{policy}: achieved GFLOP/s"] = flops * rate / 1e9
+        peak = results["dense matmul peak [GFLOP/s]"]
+        results[f"{policy}: update time / matmul-peak time of its FLOPs"] = peak / (flops * rate / 1e9)
         agents = decentralized_agents(model.policy)
         obs = {key: value[0] for key, value in model.env.reset().items()}
         local = local_observation(obs, 0)
@@ -134,6 +168,27 @@ def bench_training(seconds: float) -> dict[str, float]:
             return 1
 
         results[f"{policy}: one agent's decision [ms]"] = 1000.0 / _rate(decide, seconds)
+    return results
+
+
+def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320)) -> dict[str, float]:
+    """ms per GAXNet update against the batch of episodes: what a population of R replicas trained as one
+    batched computation could at best save on this machine (R replicas at batch 64 are one update at
+    batch 64 R; the saving is the part of the cost that does not grow with the batch)."""
+    from sb3_gaxnet import GAXNetQMIX
+    from uav_urllc import make_uav_vec_env
+
+    env = make_uav_vec_env(16, seed=0)
+    model = GAXNetQMIX("GAXNetPolicy", env, buffer_size=5000, learning_starts=10**9, seed=0, device="cpu")
+    model.learn(20 * max(batches))  # fill the buffer; no update before learning_starts
+    results = {}
+    for batch in batches:
+
+        def update(batch=batch) -> int:
+            model.train(1, batch)
+            return 1
+
+        results[f"GAXNetPolicy: ms per update at batch {batch}"] = 1000.0 / _rate(update, seconds)
     return results
 
 
@@ -168,6 +223,7 @@ def main(argv: list[str] | None = None) -> None:
     results = {f"{k} [agent-steps/s]" if "ratio" not in k else k: v for k, v in bench_envs(args.seconds).items()}
     if not args.skip_training:
         results.update(bench_training(args.seconds))
+        results.update(batch_scaling(args.seconds))
     if args.full_run:
         results.update(full_run("GAXNetPolicy", "gaxnet_qmix"))
     width = max(len(key) for key in results)

@@ -135,3 +135,31 @@ def test_agent_arrival_slots_agree_with_the_served_slots():
     assert (evaluate(RandomPolicy(0), n_episodes=2, seed=0).agent_arrival == 20).mean() > 0.5
     np.testing.assert_array_equal(result.agent_in_range.any(axis=-1), result.n_in_range > 0)
     assert summary["agent_slots_out_after_arrival"] < 0.5  # the greedy chase keeps the user once it has it
+
+
+def test_approach_detour_is_zero_on_the_greedy_line_and_counts_wall_presses():
+    """The greedy chase flies the best move of almost every slot (it guesses the user's next position);
+    a UAV that presses into its corner's walls for k slots first loses about k whole steps more."""
+    greedy = GreedyChasePolicy()
+    result = evaluate(greedy, n_episodes=4, seed=0)
+    assert result.approach_detour.shape == (4, 4)
+    assert result.approach_detour.max() < 5.0  # metres, against 125 m per step
+
+    class PressFirst:
+        """UAV 0 (corner (0, 0)) flies south-west, into both walls, for ``slots`` slots."""
+
+        def __init__(self, slots):
+            self.slots, self.t = slots, 0
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            actions, _ = greedy.predict(observation)
+            if self.t < self.slots:
+                actions[:, 0] = 7  # SW
+            self.t += 1
+            return actions, None
+
+    pressed = evaluate(PressFirst(2), n_episodes=4, seed=0)
+    step = pressed.config.uav_step
+    np.testing.assert_allclose(pressed.approach_detour[:, 0] - result.approach_detour[:, 0], 2 * step, rtol=0.05)
+    assert pressed.approach_detour[:, 1:].max() < 5.0
+    assert pressed.summary()["approach_detour_m_worst"] > 1.9 * step

@@ -294,6 +294,36 @@ def test_recurrent_state_is_reset_at_episode_starts(policy):
         np.testing.assert_allclose(r[1], c[1], atol=1e-6)
 
 
+UNROLLED_NETWORKS = [
+    ("GAXNetPolicy", {}),
+    ("GAXNetPolicy", {"share_parameters": True}),
+    ("GAXNetPolicy", {"sr_mode": "pairwise", "share_parameters": True, "agent_id": False}),
+    ("AttentionPolicy", {}),
+    ("AttentionPolicy", {"share_parameters": True}),
+    ("RNNPolicy", {}),
+    ("RNNPolicy", {"share_parameters": True, "last_action": False}),
+]
+
+
+@pytest.mark.parametrize("policy, policy_kwargs", UNROLLED_NETWORKS)
+def test_unroll_equals_stepping_the_network_through_time(policy, policy_kwargs):
+    """The training path (``unroll`` over whole episodes) computes what acting computes step by step."""
+    env = make_uav_vec_env(2, seed=0, init="random")  # UAVs anywhere: some pairs in sight, some not
+    model = _small_model(policy, env, policy_kwargs=policy_kwargs, learning_starts=10_000)
+    model.learn(100)  # five episodes of two envs, no update: random parameters, real observations
+    batch = model.replay_buffer.sample(4)
+    obs, actions = batch.observations, batch.actions
+    assert obs["observable"].min() == 0 and obs["observable"].max() == 1  # some pairs are out of sight
+    with th.no_grad():
+        unrolled = model.q_net.unroll(obs, actions)
+        state = model.q_net.initial_state(4)
+        for t in range(unrolled.shape[1]):
+            q, state, _ = model.q_net({key: value[:, t] for key, value in obs.items()}, state)
+            th.testing.assert_close(unrolled[:, t], q, rtol=1e-5, atol=1e-5)
+            if t < actions.shape[1]:
+                state = model.q_net.observe_actions(state, actions[:, t])
+
+
 def test_pair_transpose_index():
     n = 4
     sent = np.array(

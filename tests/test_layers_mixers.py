@@ -10,12 +10,20 @@ from sb3_gaxnet.common.mixers import IndependentMixer, QMixer, VDNMixer, make_mi
 def test_agent_linear_applies_each_agents_own_linear():
     th.manual_seed(0)
     layer = AgentLinear(3, 5, 4)
-    x = th.randn(7, 3, 2, 5)  # (batch, agents, rest, features)
+    x = th.randn(3, 7, 2, 5)  # (agents, batch, rest, features)
     y = layer(x)
     for n in range(3):
-        reference = x[:, n] @ layer.weight[n] + layer.bias[n]
-        th.testing.assert_close(y[:, n], reference)
-    assert not th.allclose(y[:, 0], x[:, 0] @ layer.weight[1] + layer.bias[1])
+        reference = x[n] @ layer.weight[n] + layer.bias[n]
+        th.testing.assert_close(y[n], reference)
+    assert not th.allclose(y[0], x[0] @ layer.weight[1] + layer.bias[1])
+
+
+def test_agent_linear_on_one_block_of_a_concatenated_input():
+    th.manual_seed(0)
+    layer = AgentLinear(3, 5, 4)
+    left, right = th.randn(3, 7, 2), th.randn(3, 7, 3)
+    blocks = layer(left, rows=slice(0, 2)) + layer(right, rows=slice(2, None), bias=False)
+    th.testing.assert_close(blocks, layer(th.cat([left, right], dim=-1)))
 
 
 def test_shared_agent_linear_uses_one_set_of_weights():
@@ -28,7 +36,7 @@ def test_shared_agent_linear_uses_one_set_of_weights():
 def test_agent_gru_cell_matches_torch_gru_cell():
     th.manual_seed(0)
     cell = AgentGRUCell(2, 6, 4)
-    x, h = th.randn(5, 2, 6), th.randn(5, 2, 4)
+    x, h = th.randn(2, 5, 6), th.randn(2, 5, 4)  # (agents, batch, features)
     out = cell(x, h)
     for n in range(2):
         reference = th.nn.GRUCell(6, 4)
@@ -37,17 +45,17 @@ def test_agent_gru_cell_matches_torch_gru_cell():
             reference.weight_hh.copy_(cell.hidden_linear.weight[n].T)
             reference.bias_ih.copy_(cell.input_linear.bias[n])
             reference.bias_hh.copy_(cell.hidden_linear.bias[n])
-        th.testing.assert_close(out[:, n], reference(x[:, n], h[:, n]))
+        th.testing.assert_close(out[n], reference(x[n], h[n]))
 
 
 def test_keep_agents_restricts_to_one_agents_weights():
     th.manual_seed(0)
     cell = AgentGRUCell(3, 4, 4)
-    x, h = th.randn(2, 3, 4), th.randn(2, 3, 4)
+    x, h = th.randn(3, 2, 4), th.randn(3, 2, 4)
     full = cell(x, h)
     keep_agents_(cell, [2])
     assert cell.input_linear.weight.shape[0] == 1
-    th.testing.assert_close(cell(x[:, 2:3], h[:, 2:3]), full[:, 2:3])
+    th.testing.assert_close(cell(x[2:3], h[2:3]), full[2:3])
 
 
 def test_qmix_is_monotone_in_every_agent_q():

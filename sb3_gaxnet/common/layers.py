@@ -1,6 +1,7 @@
 """Per-agent layers: one set of weights per agent, applied to all agents at once over an agent axis.
 
-Tensors are laid out ``(batch, agents, *rest, features)``; agent ``n`` of the input uses weight
+Tensors are laid out agent-major, ``(agents, *rest, features)``: agent ``n``'s rows are then one
+matrix, and a layer is a single ``bmm`` with no transpose. Agent ``n`` of the input uses weight
 group ``n``. With ``share=True`` a single group serves every agent (parameter sharing).
 """
 
@@ -13,7 +14,7 @@ from torch import nn
 
 
 class AgentLinear(nn.Module):
-    """``y[:, n] = x[:, n] @ W_n + b_n``: a ``Linear`` per agent, batched with ``bmm`` (no loop over agents).
+    """``y[n] = x[n] @ W_n + b_n``: a ``Linear`` per agent, batched with ``bmm`` (no loop over agents).
 
     :param n_agents: number of agents (weight groups unless ``share``)
     :param in_features: input size
@@ -39,15 +40,21 @@ class AgentLinear(nn.Module):
     def shared(self) -> bool:
         return self.weight.shape[0] == 1
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, rows: slice | None = None, bias: bool = True) -> th.Tensor:
+        """``(N, *rest, in) -> (N, *rest, out)``.
+
+        :param rows: use only these input rows of the weights: the map of one block of an input that
+            is read concatenated with others (``x`` then holds that block only)
+        :param bias: add the bias (leave it to one block when summing blocks)
+        """
+        weight = self.weight if rows is None else self.weight[:, rows]
         if self.shared:
-            return x @ self.weight[0] + self.bias[0]
-        batch, n_agents = x.shape[:2]
-        rest = x.shape[2:-1]
-        # (B, N, *rest, in) -> (N, B * prod(rest), in), one matmul per agent in a single bmm
-        x_agents = x.transpose(0, 1).reshape(n_agents, -1, self.in_features)
-        y = th.baddbmm(self.bias[:, None, :], x_agents, self.weight)
-        return y.reshape(n_agents, batch, *rest, self.out_features).transpose(0, 1)
+            y = x @ weight[0]
+            return y + self.bias[0] if bias else y
+        n_agents, rest = x.shape[0], x.shape[1:-1]
+        x_agents = x.reshape(n_agents, -1, x.shape[-1])  # agent n's rows are one matrix of a single bmm
+        y = th.baddbmm(self.bias[:, None, :], x_agents, weight) if bias else th.bmm(x_agents, weight)
+        return y.reshape(n_agents, *rest, self.out_features)
 
     def keep_agents_(self, agent_ids: list[int]) -> None:
         """Keep only the weights of ``agent_ids`` (in place), so the layer runs just those agents."""
@@ -62,7 +69,7 @@ class AgentLinear(nn.Module):
 class AgentGRUCell(nn.Module):
     """A ``GRUCell`` per agent (same equations and initialisation as ``torch.nn.GRUCell``).
 
-    ``forward(x, h)`` with ``x (B, N, *rest, input_size)`` and ``h (B, N, *rest, hidden_size)``.
+    ``forward(x, h)`` with ``x (N, *rest, input_size)`` and ``h (N, *rest, hidden_size)``.
     """
 
     def __init__(self, n_agents: int, input_size: int, hidden_size: int, share: bool = False) -> None:
@@ -74,14 +81,27 @@ class AgentGRUCell(nn.Module):
             layer.reset_parameters(fan_in=hidden_size)
 
     def forward(self, x: th.Tensor, h: th.Tensor) -> th.Tensor:
-        gi = self.input_linear(x)
-        gh = self.hidden_linear(h)
-        i_r, i_z, i_n = gi.chunk(3, dim=-1)
-        h_r, h_z, h_n = gh.chunk(3, dim=-1)
-        reset = th.sigmoid(i_r + h_r)
-        update = th.sigmoid(i_z + h_z)
-        candidate = th.tanh(i_n + reset * h_n)
-        return (1.0 - update) * candidate + update * h
+        return gru_update(self.input_linear(x), self.hidden_linear(h), h)
+
+    def scan(self, x: th.Tensor, h: th.Tensor) -> th.Tensor:
+        """The cell over a sequence: ``x (N, T, *rest, input_size)`` from the state ``h (N, *rest,
+        hidden_size)`` before step 0 to every step's state ``(N, T, *rest, hidden_size)``. The input
+        map runs once for all steps; only the hidden one is in the loop."""
+        states = []
+        for input_gates in self.input_linear(x).unbind(1):
+            h = gru_update(input_gates, self.hidden_linear(h), h)
+            states.append(h)
+        return th.stack(states, dim=1)
+
+
+def gru_update(input_gates: th.Tensor, hidden_gates: th.Tensor, h: th.Tensor) -> th.Tensor:
+    """``GRUCell``'s new hidden state from its input gates ``W_i x + b_i`` and hidden gates ``W_h h + b_h``
+    (``3 * hidden_size`` each, in torch's r, z, n order). Apart from the layers so that a recurrence can
+    compute the input gates of all its steps at once, before its loop."""
+    width = 2 * h.shape[-1]
+    reset, update = th.sigmoid(input_gates[..., :width] + hidden_gates[..., :width]).chunk(2, dim=-1)
+    candidate = th.tanh(input_gates[..., width:] + reset * hidden_gates[..., width:])
+    return candidate + update * (h - candidate)
 
 
 def keep_agents_(module: nn.Module, agent_ids: list[int]) -> None:

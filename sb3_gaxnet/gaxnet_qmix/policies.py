@@ -24,7 +24,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, keep_agents_
+from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, gru_update, keep_agents_
 from sb3_gaxnet.common.mixers import make_mixer
 from sb3_gaxnet.common.spaces import JointSpaces, pair_transpose_index
 from sb3_gaxnet.gaxnet_qmix.type_aliases import AgentState, AttentionState, RNNState
@@ -37,6 +37,17 @@ def masked_softmax(logits: th.Tensor, mask: th.Tensor) -> th.Tensor:
     """Softmax over the last axis restricted to ``mask == 1``; a row with no 1 is all zeros (no NaN)."""
     weights = th.softmax(logits.masked_fill(mask <= 0, -1e9), dim=-1)
     return weights * (mask > 0)
+
+
+#: The observation keys the networks read; each is laid out (B, [T,] N, ...).
+NETWORK_KEYS = ("own", "others", "observable")
+
+
+def agents_first(x: th.Tensor, time: bool = False) -> th.Tensor:
+    """A view of a batch-major tensor, ``(B, N, ...)`` or with a time axis ``(B, T, N, ...)``, in the
+    agent-major layout the networks compute in, ``(N, B, ...)`` or ``(N, T, B, ...)``: there every
+    per-agent layer is one ``bmm`` with no transpose, and step t of an unroll is ``[:, t]``."""
+    return x.movedim(2, 0).transpose(1, 2) if time else x.transpose(0, 1)
 
 
 class MultiAgentQNetwork(nn.Module):
@@ -71,9 +82,11 @@ class MultiAgentQNetwork(nn.Module):
         return False
 
     def _with_agent_id(self, x: th.Tensor) -> th.Tensor:
+        """Append the one-hot agent id to agent-major features ``(n, ..., F)``."""
         if not self.agent_id:
             return x
         one_hot = F.one_hot(self.agent_ids, self.joint.n_agents).to(x.dtype)
+        one_hot = one_hot.reshape(self.n_local, *[1] * (x.dim() - 2), -1)
         return th.cat([x, one_hot.expand(*x.shape[:-1], -1)], dim=-1)
 
     def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> AgentState:
@@ -191,49 +204,63 @@ class AttentionQNetwork(MultiAgentQNetwork):
         return state.sent
 
     def _encode(self, obs: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Steps 1-3, which need no recurrent state: h_own (.., n, J1), values (.., n, N-1, J2), w (.., n, N-1)."""
+        """Steps 1-3, which need no recurrent state, agent-major (``obs[key]`` is ``(n, ..., F)``):
+        h_own ``(n, ..., J1)``, values ``(n, ..., N-1, J2)``, w ``(n, ..., N-1)``."""
         own = self._with_agent_id(obs["own"])
         observable = obs["observable"]
         h_own = F.relu(self.f_own(own))
         pairs = th.cat([own.unsqueeze(-2).expand(*observable.shape, -1), obs["others"], observable.unsqueeze(-1)], -1)
         h_pairs = F.relu(self.f_oth(pairs))
         query, keys = self.l_q(h_own), self.l_k(h_pairs)
-        logits = (keys @ query.unsqueeze(-1)).squeeze(-1) / math.sqrt(self.attention_dim)
+        logits = (keys * query.unsqueeze(-2)).sum(dim=-1) / math.sqrt(self.attention_dim)  # q_n . k_{n,m}
         return h_own, self.l_v(h_pairs), masked_softmax(logits, observable)
 
-    def _recur(self, h_own, values, weights, observable, received, state: AttentionState) -> AttentionState:
-        """Steps 4-5: the SR exchange and the recurrent head; returns the next state (z[, wbar])."""
-        if self.exchange:
-            incoming = observable * received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
-            if self.sr_mode == "vector":
-                sr = self.sr_encoder(weights, incoming)
-            else:
-                sr = self.sr_encoder(weights.unsqueeze(-1), incoming.unsqueeze(-1)).squeeze(-1)
-            sr = sr * observable
-        else:
-            sr = weights
-        message = (sr.unsqueeze(-1) * values).sum(dim=-2)  # c_n = sum_m wbar_{n,m} v_{n,m}
-        z = self.rnn(th.cat([h_own, message], dim=-1), state.hidden)
-        return AttentionState(z, sr if self.exchange else state.sent)
+    def _sr_step(self, sr_gates: th.Tensor, observable: th.Tensor, received: th.Tensor) -> th.Tensor:
+        """Step 4 of one slot, agent-major ``(n, B, N-1)``: wbar_n = GRUCell_n(input w_n, hidden r_n), zero
+        where e = 0, from the SR cell's input gates (of w) and what each other agent sent at t - 1."""
+        incoming = observable * received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
+        if self.sr_mode == "pairwise":
+            incoming = incoming.unsqueeze(-1)
+        sr = gru_update(sr_gates, self.sr_encoder.hidden_linear(incoming), incoming)
+        return sr.reshape(observable.shape) * observable
+
+    def _sr_gates(self, weights: th.Tensor) -> th.Tensor:
+        return self.sr_encoder.input_linear(weights if self.sr_mode == "vector" else weights.unsqueeze(-1))
+
+    @staticmethod
+    def _head_input(h_own: th.Tensor, sr: th.Tensor, values: th.Tensor) -> th.Tensor:
+        """concat(h_own, c_n) with c_n = sum_m wbar_{n,m} v_{n,m}: the recurrent head's input (step 5)."""
+        return th.cat([h_own, (sr.unsqueeze(-1) * values).sum(dim=-2)], dim=-1)
 
     def local_forward(
         self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: AttentionState
     ) -> tuple[th.Tensor, AttentionState, Extras]:
+        obs = {key: agents_first(obs[key]) for key in NETWORK_KEYS}
         h_own, values, weights = self._encode(obs)
-        state = self._recur(h_own, values, weights, obs["observable"], received, state)
-        return self.f_out(state.hidden), state, {"attention": weights, "sr": state.sent if self.exchange else weights}
+        sr = weights
+        if self.exchange:
+            sr = self._sr_step(self._sr_gates(weights), obs["observable"], agents_first(received))
+        z = self.rnn(self._head_input(h_own, sr, values), agents_first(state.hidden))
+        q, z, sr, weights = (agents_first(x) for x in (self.f_out(z), z, sr, weights))
+        return q, AttentionState(z, sr if self.exchange else state.sent), {"attention": weights, "sr": sr}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
-        batch, rows = observations["own"].shape[:2]
-        flat = {key: value.flatten(0, 1) for key, value in observations.items()}
-        h_own, values, weights = (x.unflatten(0, (batch, rows)) for x in self._encode(flat))
-        observable = observations["observable"]
-        state = self.initial_state(batch, observable.device)
-        zs = []
-        for t in range(rows):
-            state = self._recur(h_own[:, t], values[:, t], weights[:, t], observable[:, t], self.receive(state), state)
-            zs.append(state.hidden)
-        return self.f_out(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
+        # Agent-major throughout; everything but the two recurrences runs once for all steps. The SR
+        # exchange does not read z, so it runs first, over all steps, and then the head.
+        batch = observations["own"].shape[0]
+        obs = {key: agents_first(observations[key], time=True) for key in NETWORK_KEYS}
+        h_own, values, weights = self._encode(obs)
+        state = self.initial_state(batch, h_own.device)
+        sr = weights
+        if self.exchange:
+            sent, srs = state.sent, []
+            for sr_gates, observable in zip(self._sr_gates(weights).unbind(1), obs["observable"].unbind(1)):
+                received = agents_first(self.receive(AttentionState(state.hidden, sent)))
+                srs.append(self._sr_step(sr_gates, observable, received))
+                sent = agents_first(srs[-1])
+            sr = th.stack(srs, dim=1)
+        z = self.rnn.scan(self._head_input(h_own, sr, values), agents_first(state.hidden))
+        return self.f_out(z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
 
 
 class RNNQNetwork(MultiAgentQNetwork):
@@ -268,6 +295,7 @@ class RNNQNetwork(MultiAgentQNetwork):
         return RNNState(z, th.zeros(batch_size, self.n_local, action_width, device=device))
 
     def _encode(self, obs: dict[str, th.Tensor], last_action: th.Tensor | None) -> th.Tensor:
+        """The GRU's input, agent-major (``obs[key]`` and ``last_action`` are ``(n, ..., F)``)."""
         pairs = th.cat([obs["others"], obs["observable"].unsqueeze(-1)], dim=-1).flatten(-2)
         parts = [obs["own"], pairs] + ([last_action] if self.last_action else [])
         return F.relu(self.fc1(self._with_agent_id(th.cat(parts, dim=-1))))
@@ -275,23 +303,20 @@ class RNNQNetwork(MultiAgentQNetwork):
     def local_forward(
         self, obs: dict[str, th.Tensor], received: th.Tensor | None, state: RNNState
     ) -> tuple[th.Tensor, RNNState, Extras]:
-        z = self.rnn(self._encode(obs, state.last_action if self.last_action else None), state.hidden)
-        return self.fc2(z), state._replace(hidden=z), {}
+        obs = {key: agents_first(obs[key]) for key in NETWORK_KEYS}
+        last_action = agents_first(state.last_action) if self.last_action else None
+        z = self.rnn(self._encode(obs, last_action), agents_first(state.hidden))
+        return agents_first(self.fc2(z)), state._replace(hidden=agents_first(z)), {}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
         batch, rows = observations["own"].shape[:2]
         last_action = None
         if self.last_action:  # row t reads the action of step t - 1 (zeros at t = 0)
             one_hot = F.one_hot(actions.long(), self.joint.n_actions).to(observations["own"].dtype)
-            last_action = th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows]
-        flat = {key: value.flatten(0, 1) for key, value in observations.items()}
-        features = self._encode(flat, None if last_action is None else last_action.flatten(0, 1)).unflatten(0, (batch, rows))
-        z = self.initial_state(batch, features.device).hidden
-        zs = []
-        for t in range(rows):
-            z = self.rnn(features[:, t], z)
-            zs.append(z)
-        return self.fc2(th.stack(zs, dim=1).flatten(0, 1)).unflatten(0, (batch, rows))
+            last_action = agents_first(th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows], time=True)
+        obs = {key: agents_first(observations[key], time=True) for key in NETWORK_KEYS}
+        z = self.rnn.scan(self._encode(obs, last_action), agents_first(self.initial_state(batch, actions.device).hidden))
+        return self.fc2(z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
 
     def observe_actions(self, state: RNNState, actions: th.Tensor) -> RNNState:
         if not self.last_action:
