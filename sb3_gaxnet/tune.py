@@ -67,6 +67,8 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
     ``exploration_final_eps``     0.01, 0.05
     ``exploration_fraction``      0.05, 0.1, 0.2, 0.4
     ``share_parameters``          one set of agent weights (with an agent id), or one per agent
+    ``mixer``                     ``qmix`` or ``vdn`` (the sum)
+    ``dueling``                   a dueling head on every agent's Q (V + A - mean A)
     ``shaping_coef``              0, 1, 3: potential-based shaping of the training reward
     ``prioritized_replay``        uniform or prioritised episode replay
     ``time_feature``              the task's time feature, with episode ends as terminations
@@ -91,7 +93,11 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
         "exploration_initial_eps": trial.suggest_categorical("exploration_initial_eps", [0.3, 0.6, 1.0]),
         "exploration_final_eps": trial.suggest_categorical("exploration_final_eps", [0.01, 0.05]),
         "exploration_fraction": trial.suggest_categorical("exploration_fraction", [0.05, 0.1, 0.2, 0.4]),
-        "policy_kwargs": {"share_parameters": trial.suggest_categorical("share_parameters", [False, True])},
+        "mixer": trial.suggest_categorical("mixer", ["qmix", "vdn"]),
+        "policy_kwargs": {
+            "share_parameters": trial.suggest_categorical("share_parameters", [False, True]),
+            "dueling": trial.suggest_categorical("dueling", [False, True]),
+        },
         "shaping_coef": trial.suggest_categorical("shaping_coef", [0.0, 1.0, 3.0]),
         "prioritized_replay": trial.suggest_categorical("prioritized_replay", [False, True]),
     }
@@ -114,10 +120,15 @@ HAND_TUNED = {
     "exploration_final_eps": 0.05,
     "exploration_fraction": 0.2,
     "share_parameters": False,
+    "mixer": "qmix",
+    "dueling": False,
     "shaping_coef": 0.0,
     "prioritized_replay": False,
     "time_feature": False,
 }
+#: Values of the parameters the search space gained later, as studies made before them ran (their reports
+#: rebuild a trial's configuration with them).
+ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False}
 #: The same with the finite-horizon reading of the task (time feature, undiscounted, one update per episode).
 TIME_AWARE = {**HAND_TUNED, "updates_per_episode": 1.0, "gamma": 1.0, "time_feature": True}
 
@@ -381,7 +392,8 @@ def write_report(args: argparse.Namespace) -> Path:
         matplotlib.pyplot.close(axes.figure)
     if complete:
         best = complete[0]
-        params = trial_hyperparams(args.learner, optuna.trial.FixedTrial(best.params))  # the arguments it stands for
+        fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **best.params})
+        params = trial_hyperparams(args.learner, fixed)  # the arguments it stands for
         data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
         (folder / "zoo.yml").write_text(zoo_file(args, best.number, params))

@@ -302,6 +302,8 @@ UNROLLED_NETWORKS = [
     ("AttentionPolicy", {"share_parameters": True}),
     ("RNNPolicy", {}),
     ("RNNPolicy", {"share_parameters": True, "last_action": False}),
+    ("GAXNetPolicy", {"dueling": True}),
+    ("RNNPolicy", {"dueling": True, "share_parameters": True}),
 ]
 
 
@@ -322,6 +324,20 @@ def test_unroll_equals_stepping_the_network_through_time(policy, policy_kwargs):
             th.testing.assert_close(unrolled[:, t], q, rtol=1e-5, atol=1e-5)
             if t < actions.shape[1]:
                 state = model.q_net.observe_actions(state, actions[:, t])
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_dueling_head_is_the_value_plus_centred_advantages(policy):
+    model = _small_model(policy, policy_kwargs={"dueling": True})
+    network = model.q_net
+    head = network.f_out if hasattr(network, "f_out") else network.fc2
+    z = th.randn(4, 3, network.hidden_dim)  # agent-major (N, B, H)
+    q = network._q_values(head, z)
+    th.testing.assert_close(q.mean(dim=-1, keepdim=True), network.value_out(z))  # V is the mean over actions
+    th.testing.assert_close(q - q.mean(dim=-1, keepdim=True), head(z) - head(z).mean(dim=-1, keepdim=True))
+    assert any("value_out" in key for key in model.policy.state_dict())  # saved with the model
+    model.learn(60)  # trains, and acts through the same head
+    assert all(p.grad is not None for p in network.value_out.parameters())
 
 
 def test_pair_transpose_index():

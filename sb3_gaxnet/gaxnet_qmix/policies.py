@@ -62,14 +62,27 @@ class MultiAgentQNetwork(nn.Module):
     message_dim = 0
     state_class: type[AgentState]
 
-    def __init__(self, joint: JointSpaces, share_parameters: bool, agent_id: bool | None = None) -> None:
+    def __init__(
+        self, joint: JointSpaces, share_parameters: bool, agent_id: bool | None = None, dueling: bool = False
+    ) -> None:
         super().__init__()
         if agent_id and not share_parameters:
             raise ValueError("agent_id=True needs share_parameters=True: separate weights already tell the agents apart")
-        self.joint, self.share_parameters = joint, share_parameters
+        self.joint, self.share_parameters, self.dueling = joint, share_parameters, dueling
         self.agent_id = share_parameters if agent_id is None else agent_id
         self.id_dim = joint.n_agents if self.agent_id else 0
         self.register_buffer("agent_ids", th.arange(joint.n_agents), persistent=False)
+
+    def _make_head(self, hidden_dim: int) -> AgentLinear:
+        """The output layer; with ``dueling`` also a state-value layer ``value_out``."""
+        if self.dueling:
+            self.value_out = AgentLinear(self.joint.n_agents, hidden_dim, 1, self.share_parameters)
+        return AgentLinear(self.joint.n_agents, hidden_dim, self.joint.n_actions, self.share_parameters)
+
+    def _q_values(self, head: AgentLinear, z: th.Tensor) -> th.Tensor:
+        """Q_n(z, .) from the head; with ``dueling``, V_n(z) + A_n(z, .) - mean_a A_n(z, a) (Wang et al. 2016)."""
+        q = head(z)
+        return self.value_out(z) + q - q.mean(dim=-1, keepdim=True) if self.dueling else q
 
     @property
     def n_local(self) -> int:
@@ -144,6 +157,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
     :param exchange: exchange semantic representations (GAXNet) or not (local attention)
     :param sr_mode: ``"vector"`` (the paper's GRUCell over the N-1 weights of an agent) or
         ``"pairwise"`` (one scalar GRUCell shared by all pairs; works for any N)
+    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper)
     :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``);
         with ``share_parameters=True, agent_id=False`` and ``sr_mode="pairwise"`` (or no exchange)
         no weight depends on N, and a policy trained with N agents runs with any other N
@@ -160,8 +174,9 @@ class AttentionQNetwork(MultiAgentQNetwork):
         exchange: bool = True,
         sr_mode: str = "vector",
         agent_id: bool | None = None,
+        dueling: bool = False,
     ) -> None:
-        super().__init__(joint, share_parameters, agent_id)
+        super().__init__(joint, share_parameters, agent_id, dueling)
         if joint.n_agents < 2:
             raise ValueError(f"attention policies need at least 2 agents, got {joint.n_agents}; use RNNPolicy")
         if sr_mode not in ("vector", "pairwise"):
@@ -181,7 +196,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
             else:
                 self.sr_encoder = AgentGRUCell(n, 1, 1, share=True)
         self.rnn = AgentGRUCell(n, hidden_dim + attention_dim, hidden_dim, share)
-        self.f_out = AgentLinear(n, hidden_dim, joint.n_actions, share)
+        self.f_out = self._make_head(hidden_dim)
         self.hidden_dim = hidden_dim
         self.register_buffer("transpose_index", th.as_tensor(pair_transpose_index(n)), persistent=False)
 
@@ -241,7 +256,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         if self.exchange:
             sr = self._sr_step(self._sr_gates(weights), obs["observable"], agents_first(received))
         z = self.rnn(self._head_input(h_own, sr, values), agents_first(state.hidden))
-        q, z, sr, weights = (agents_first(x) for x in (self.f_out(z), z, sr, weights))
+        q, z, sr, weights = (agents_first(x) for x in (self._q_values(self.f_out, z), z, sr, weights))
         return q, AttentionState(z, sr if self.exchange else state.sent), {"attention": weights, "sr": sr}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
@@ -260,7 +275,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
                 sent = agents_first(srs[-1])
             sr = th.stack(srs, dim=1)
         z = self.rnn.scan(self._head_input(h_own, sr, values), agents_first(state.hidden))
-        return self.f_out(z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
+        return self._q_values(self.f_out, z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
 
 
 class RNNQNetwork(MultiAgentQNetwork):
@@ -269,6 +284,7 @@ class RNNQNetwork(MultiAgentQNetwork):
     :param hidden_dim: width of the layer and the GRU (64)
     :param last_action: append the one-hot of the agent's previous action to its input (PyMARL's default)
     :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``)
+    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper)
     """
 
     state_class = RNNState
@@ -280,14 +296,15 @@ class RNNQNetwork(MultiAgentQNetwork):
         hidden_dim: int = 64,
         last_action: bool = True,
         agent_id: bool | None = None,
+        dueling: bool = False,
     ) -> None:
-        super().__init__(joint, share_parameters, agent_id)
+        super().__init__(joint, share_parameters, agent_id, dueling)
         n, share = joint.n_agents, share_parameters
         self.hidden_dim, self.last_action = hidden_dim, last_action
         in_dim = joint.flat_dim + (joint.n_actions if last_action else 0) + self.id_dim
         self.fc1 = AgentLinear(n, in_dim, hidden_dim, share)
         self.rnn = AgentGRUCell(n, hidden_dim, hidden_dim, share)
-        self.fc2 = AgentLinear(n, hidden_dim, joint.n_actions, share)
+        self.fc2 = self._make_head(hidden_dim)
 
     def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> RNNState:
         z = th.zeros(batch_size, self.n_local, self.hidden_dim, device=device)
@@ -306,7 +323,7 @@ class RNNQNetwork(MultiAgentQNetwork):
         obs = {key: agents_first(obs[key]) for key in NETWORK_KEYS}
         last_action = agents_first(state.last_action) if self.last_action else None
         z = self.rnn(self._encode(obs, last_action), agents_first(state.hidden))
-        return agents_first(self.fc2(z)), state._replace(hidden=agents_first(z)), {}
+        return agents_first(self._q_values(self.fc2, z)), state._replace(hidden=agents_first(z)), {}
 
     def unroll(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
         batch, rows = observations["own"].shape[:2]
@@ -316,7 +333,7 @@ class RNNQNetwork(MultiAgentQNetwork):
             last_action = agents_first(th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows], time=True)
         obs = {key: agents_first(observations[key], time=True) for key in NETWORK_KEYS}
         z = self.rnn.scan(self._encode(obs, last_action), agents_first(self.initial_state(batch, actions.device).hidden))
-        return self.fc2(z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
+        return self._q_values(self.fc2, z).permute(2, 1, 0, 3)  # (n, T+1, B, A) -> (B, T+1, n, A)
 
     def observe_actions(self, state: RNNState, actions: th.Tensor) -> RNNState:
         if not self.last_action:
