@@ -9,10 +9,20 @@ import uav_urllc  # noqa: F401  (registers the Gymnasium ids)
 from sb3_gaxnet import lbf, mpe
 from sb3_gaxnet.common.wrappers import PettingZooJointEnv
 from sb3_gaxnet.gaxnet_qmix import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.population import Population
 
 mpe.register_envs()
 lbf.register_envs()
 
 __version__ = "0.2.0"
 
-__all__ = ["QMIX", "AttentionPolicy", "GAXNetPolicy", "GAXNetQMIX", "PettingZooJointEnv", "RNNPolicy", "__version__"]
+__all__ = [
+    "QMIX",
+    "AttentionPolicy",
+    "GAXNetPolicy",
+    "GAXNetQMIX",
+    "PettingZooJointEnv",
+    "Population",
+    "RNNPolicy",
+    "__version__",
+]

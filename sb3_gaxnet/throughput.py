@@ -11,7 +11,8 @@ numbers with the machine. Nothing here is a test: run it by hand.
   (torch's ``FlopCounterMode``) and the achieved GFLOP/s against a dense 512 x 512 matmul measured in
   the same run; inference latency of one agent's decision (batch 1, decentralised);
 * the cost of one GAXNet update against the batch of episodes (1 to 320), the bound on what training
-  several replicas as one batched computation can save here;
+  several replicas as one batched computation can save here, and the wall time of populations of
+  R = 1, 2, 5, 10 GAXNet replicas (:class:`sb3_gaxnet.Population`) relative to a single model;
 * ``--full-run``: the wall time of the paper's whole run (5 000 iterations), measured.
 """
 
@@ -192,6 +193,29 @@ def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320
     return results
 
 
+def bench_population(iterations: int = 3, sizes: tuple[int, ...] = (1, 2, 5, 10)) -> dict[str, float]:
+    """Wall time of ``iterations`` training iterations (8 envs, 8 updates of 64 episodes each) of a GAXNet
+    :class:`~sb3_gaxnet.Population` of R replicas, relative to a single model's in the same run."""
+    from sb3_gaxnet import GAXNetQMIX, Population
+    from uav_urllc import make_uav_vec_env
+
+    kwargs = {"policy": "GAXNetPolicy", "batch_size": 64, "buffer_size": 5000, "gradient_steps": 8, "device": "cpu"}
+    fill, timed = 20 * 8 * 9, 20 * 8 * iterations  # 72 episodes first: the replay holds a batch, updates run
+
+    def time_learn(learner) -> float:
+        learner.learn(fill)
+        start = time.perf_counter()
+        learner.learn(timed)
+        return time.perf_counter() - start
+
+    single = time_learn(GAXNetQMIX(env=make_uav_vec_env(8, seed=0), seed=0, **kwargs))
+    results = {f"GAXNet single model: {iterations} iterations [s]": single}
+    for size in sizes:
+        population = Population(GAXNetQMIX, lambda seed: make_uav_vec_env(8, seed=seed), seeds=range(size), **kwargs)
+        results[f"GAXNet population R={size}: wall time / single model's"] = time_learn(population) / single
+    return results
+
+
 def full_run(policy: str, zoo_file: str) -> dict[str, float]:
     """The paper's whole run: 5 000 iterations of one episode with the Zoo file's settings, timed."""
     from sb3_gaxnet import GAXNetQMIX
@@ -224,6 +248,7 @@ def main(argv: list[str] | None = None) -> None:
     if not args.skip_training:
         results.update(bench_training(args.seconds))
         results.update(batch_scaling(args.seconds))
+        results.update(bench_population())
     if args.full_run:
         results.update(full_run("GAXNetPolicy", "gaxnet_qmix"))
     width = max(len(key) for key in results)

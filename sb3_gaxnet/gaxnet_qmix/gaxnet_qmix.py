@@ -7,8 +7,9 @@ import json
 import os
 import pathlib
 import zipfile
+from collections import defaultdict
 from collections.abc import Callable
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
@@ -32,6 +33,16 @@ from sb3_gaxnet.common.spaces import JointSpaces
 from sb3_gaxnet.gaxnet_qmix.policies import AttentionPolicy, GAXNetPolicy, MultiAgentQPolicy, RNNPolicy
 
 SelfGAXNetQMIX = TypeVar("SelfGAXNetQMIX", bound="GAXNetQMIX")
+
+
+class Networks(NamedTuple):
+    """What the loss calls: the online and target unrolls and mixers (the model's own, or functional
+    stand-ins with other parameters)."""
+
+    unroll: Callable[[dict[str, th.Tensor], th.Tensor], th.Tensor]
+    target_unroll: Callable[[dict[str, th.Tensor], th.Tensor], th.Tensor]
+    mixer: Callable[[th.Tensor, th.Tensor], th.Tensor]
+    target_mixer: Callable[[th.Tensor, th.Tensor], th.Tensor]
 
 
 def _check_hyperparameters(gamma, initial_eps, final_eps, fraction, gradient_steps) -> None:
@@ -456,27 +467,31 @@ class GAXNetQMIX(OffPolicyAlgorithm):
     def train(self, gradient_steps: int, batch_size: int) -> None:
         if self.replay_buffer.n_episodes < batch_size:
             return
-        self.policy.set_training_mode(True)
-        self._update_learning_rate(self.policy.optimizer)
-        stats: dict[str, list[float]] = {
-            "loss": [],
-            "q_taken_mean": [],
-            "target_mean": [],
-            "td_error_abs": [],
-            "grad_norm": [],
-        }
+        self._start_training()
+        stats: dict[str, list[float]] = defaultdict(list)
         for _ in range(gradient_steps):
             batch = self._sample(batch_size)
             loss, step_stats, priorities = self._loss(batch)
-            if isinstance(self.replay_buffer, PrioritizedEpisodeReplayBuffer):
-                self.replay_buffer.update_priorities(batch.indices, priorities)
             self.policy.optimizer.zero_grad()
             loss.backward()
-            parameters = [*self.q_net.parameters(), *self.mixer_net.parameters()]
-            grad_norm = th.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
-            self.policy.optimizer.step()
-            for key, value in {**step_stats, "loss": loss.item(), "grad_norm": grad_norm.item()}.items():
-                stats[key].append(value)
+            self._finish_step(batch, priorities, {**step_stats, "loss": loss.item()}, stats)
+        self._finish_training(gradient_steps, stats)
+
+    def _start_training(self) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+
+    def _finish_step(self, batch: EpisodeBatch, priorities: np.ndarray, step_stats: dict[str, float], stats) -> None:
+        """The rest of a gradient step once the gradients are in place: priorities, clipping, the optimiser."""
+        if isinstance(self.replay_buffer, PrioritizedEpisodeReplayBuffer):
+            self.replay_buffer.update_priorities(batch.indices, priorities)
+        parameters = [*self.q_net.parameters(), *self.mixer_net.parameters()]
+        grad_norm = th.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
+        self.policy.optimizer.step()
+        for key, value in {**step_stats, "grad_norm": grad_norm.item()}.items():
+            stats[key].append(value)
+
+    def _finish_training(self, gradient_steps: int, stats: dict[str, list[float]]) -> None:
         self._n_updates += gradient_steps
         self._maybe_update_target()
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -506,27 +521,41 @@ class GAXNetQMIX(OffPolicyAlgorithm):
 
         :return: the loss, its statistics, and each episode's mean absolute TD error (its new priority)
         """
+        loss, td_error, q_tot, targets = self._td_loss(batch)
+        return loss, *self._loss_statistics(batch, td_error, q_tot, targets)
+
+    def _td_loss(self, batch: EpisodeBatch, networks: Networks | None = None) -> tuple[th.Tensor, ...]:
+        """The loss and its parts (masked TD error, mixed value, targets), tensor operations only, so that
+        :class:`sb3_gaxnet.Population` can map it over replicas; ``networks`` default to the model's own."""
+        unroll, target_unroll, mixer, target_mixer = networks or Networks(
+            self.q_net.unroll, self.q_net_target.unroll, self.mixer_net, self.mixer_net_target
+        )
         obs, actions = batch.observations, batch.actions
-        q = self.q_net.unroll(obs, actions)  # (B, T+1, N, A)
+        q = unroll(obs, actions)  # (B, T+1, N, A)
         q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
         with th.no_grad():
-            all_target_q = self.q_net_target.unroll(obs, actions)  # (B, T+1, N, A)
+            all_target_q = target_unroll(obs, actions)  # (B, T+1, N, A)
             available = obs["action_mask"] > 0 if "action_mask" in obs else None
             target_q = all_target_q[:, 1:]
             chooser = q.detach()[:, 1:] if self.double_q else target_q
             if available is not None:
                 chooser = chooser.masked_fill(~available[:, 1:], -th.inf)
             next_q = target_q.gather(-1, chooser.argmax(dim=-1, keepdim=True)).squeeze(-1)  # (B, T, N)
-            next_value = self.mixer_net_target(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
+            next_value = target_mixer(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
             targets = self._td_targets(batch, next_value, self._training_rewards(batch))
             if self.advantage_coef > 0.0:
-                gap = self._action_gap(all_target_q[:, :-1], actions, obs["state"][:, :-1], available)
+                gap = self._action_gap(all_target_q[:, :-1], actions, obs["state"][:, :-1], available, target_mixer)
                 targets = targets - self.advantage_coef * gap
-        q_tot = self.mixer_net(q_taken, obs["state"][:, :-1])
+        q_tot = mixer(q_taken, obs["state"][:, :-1])
         mask = batch.mask.expand_as(q_tot)
         td_error = (q_tot - targets) * mask
         squared = td_error**2 if batch.weights is None else batch.weights * td_error**2
-        loss = squared.sum() / mask.sum()
+        return squared.sum() / mask.sum(), td_error, q_tot, targets
+
+    @staticmethod
+    def _loss_statistics(batch: EpisodeBatch, td_error, q_tot, targets) -> tuple[dict[str, float], np.ndarray]:
+        """The logged statistics of a loss and each episode's new priority (its mean absolute TD error)."""
+        mask = batch.mask.expand_as(q_tot)
         priorities = (td_error.abs().sum(dim=(1, 2)) / mask.sum(dim=(1, 2)).clamp(min=1)).detach().cpu().numpy()
         n_real = mask.sum().item()
         stats = {
@@ -534,9 +563,11 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "target_mean": float((targets * mask).sum().item() / n_real),
             "td_error_abs": float(td_error.abs().sum().item() / n_real),
         }
-        return loss, stats, priorities
+        return stats, priorities
 
-    def _action_gap(self, target_q: th.Tensor, actions: th.Tensor, state: th.Tensor, available: th.Tensor | None) -> th.Tensor:
+    def _action_gap(
+        self, target_q: th.Tensor, actions: th.Tensor, state: th.Tensor, available: th.Tensor | None, target_mixer=None
+    ) -> th.Tensor:
         """V'(s) - Q'(s, a) of advantage learning: the target mixer's value of every agent's best available
         action minus that of the actions taken, ``(B, T, 1)`` (or per agent without a mixer); >= 0, the
         mixer being monotonic. Rows without an available action (padding) count the action taken as best."""
@@ -545,7 +576,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             target_q = target_q.masked_fill(~available[:, :-1], -th.inf)
         best = target_q.max(dim=-1).values
         best = th.where(th.isinf(best), taken, best)
-        return self.mixer_net_target(best, state) - self.mixer_net_target(taken, state)
+        target_mixer = target_mixer or self.mixer_net_target
+        return target_mixer(best, state) - target_mixer(taken, state)
 
     def _training_rewards(self, batch: EpisodeBatch) -> th.Tensor:
         """The rewards the targets use: the env's, plus c (gamma Phi(s') - Phi(s)) with shaping (Phi(s') = 0 after

@@ -329,7 +329,10 @@ class RNNQNetwork(MultiAgentQNetwork):
         batch, rows = observations["own"].shape[:2]
         last_action = None
         if self.last_action:  # row t reads the action of step t - 1 (zeros at t = 0)
-            one_hot = F.one_hot(actions.long(), self.joint.n_actions).to(observations["own"].dtype)
+            # a comparison, not F.one_hot, which checks the values and so cannot be mapped over replicas
+            one_hot = (actions.long().unsqueeze(-1) == th.arange(self.joint.n_actions, device=actions.device)).to(
+                observations["own"].dtype
+            )
             last_action = agents_first(th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows], time=True)
         obs = {key: agents_first(observations[key], time=True) for key in NETWORK_KEYS}
         z = self.rnn.scan(self._encode(obs, last_action), agents_first(self.initial_state(batch, actions.device).hidden))

@@ -22,7 +22,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sb3_gaxnet.reproduce.runs import HPARAMS, LEARNERS, SMOKE_OVERRIDES, VARIANTS, RunSpec, check_done, run_one
+from sb3_gaxnet.reproduce.runs import (
+    HPARAMS,
+    LEARNERS,
+    PPO_LEARNERS,
+    REFERENCES,
+    SMOKE_OVERRIDES,
+    VARIANTS,
+    RunSpec,
+    check_done,
+    run_one,
+    run_population,
+)
 
 DEFAULT_OUT = "benchmark_runs"
 SMOKE_OUT = DEFAULT_OUT + "_smoke"
@@ -48,6 +59,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
     parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
+    parser.add_argument(
+        "--population",
+        action="store_true",
+        help="train the seeds of each value learner as one sb3_gaxnet.Population (same results, one process each)",
+    )
     add_run_arguments(parser, DEFAULT_OUT, eval_episodes=20)
     smoke = {"seeds": 2, "episodes": 20, "eval_every": 10, "eval_episodes": 4, "final_episodes": 4}
     return finish_run_arguments(parser, parser.parse_args(argv), DEFAULT_OUT, smoke)
@@ -133,7 +149,10 @@ def main(argv: list[str] | None = None) -> None:
             f"{len(specs)} runs, {len(specs) - len(todo)} already done, {len(todo)} to do on {args.workers} workers",
             flush=True,
         )
-        run_all(todo, args.workers)
+        if args.population:
+            run_all(populations_of(todo), args.workers, run_batch)
+        else:
+            run_all(todo, args.workers)
     for variant in args.variants:
         for hparams in args.hparams:
             root = Path(args.out) / variant / hparams
@@ -141,6 +160,22 @@ def main(argv: list[str] | None = None) -> None:
             print(f"\n## {variant} ({VARIANTS[variant]}), {hparams} hyperparameters\n")
             print(aggregate(group, root))
             print(f"\nTables and figures in {root}")
+
+
+def populations_of(todo: list[RunSpec]) -> list[list[RunSpec]]:
+    """The runs grouped for ``--population``: a value learner's seeds of one variant and hyperparameter set
+    together, every other run alone."""
+    groups: dict[tuple, list[RunSpec]] = {}
+    for spec in todo:
+        alone = spec.learner in (*REFERENCES, *PPO_LEARNERS)
+        key = (spec.seed,) if alone else ()
+        groups.setdefault((spec.learner, spec.variant, spec.hparams, *key), []).append(spec)
+    return list(groups.values())
+
+
+def run_batch(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """A group of :func:`populations_of`: one population, or one run alone."""
+    return run_population(specs) if len(specs) > 1 else [run_one(specs[0])]
 
 
 def _exit_with(parent_pid: int) -> None:
@@ -160,19 +195,21 @@ def worker_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     return concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_exit_with, initargs=(os.getpid(),))
 
 
-def run_all(todo: list, workers: int, run: Callable[[Any], dict[str, Any]] = run_one) -> None:
-    """Run the specs ``todo`` with ``run`` on ``workers`` processes, a line per finished run."""
+def run_all(todo: list, workers: int, run: Callable[[Any], Any] = run_one) -> None:
+    """Run the items ``todo`` (specs, or lists of specs that ``run`` returns a list of summaries for) with
+    ``run`` on ``workers`` processes, a line per finished run."""
     from tqdm import tqdm
 
     if not todo:
         return
     with worker_pool(workers) as pool, tqdm(total=len(todo), unit="run") as bar:
-        futures = {pool.submit(run, spec): spec for spec in todo}
+        futures = {pool.submit(run, item): item for item in todo}
         for future in concurrent.futures.as_completed(futures):
-            summary = future.result()
-            collisions = summary.get("collisions_per_episode")
-            extra = "" if collisions is None else f", collisions {collisions:.2f}"
-            bar.write(f"{futures[future].path}: return {summary['return_mean']:.2f}{extra}, {summary['wall_time_s']:.0f} s")
+            item, result = futures[future], future.result()
+            for spec, summary in zip(item, result) if isinstance(item, list) else [(item, result)]:
+                collisions = summary.get("collisions_per_episode")
+                extra = "" if collisions is None else f", collisions {collisions:.2f}"
+                bar.write(f"{spec.path}: return {summary['return_mean']:.2f}{extra}, {summary['wall_time_s']:.0f} s")
             bar.update()
 
 

@@ -27,9 +27,10 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_gaxnet.common.save_util import atomic_save
-from uav_urllc import GreedyChasePolicy, UAVURLLCConfig
+from uav_urllc import GreedyChasePolicy, UAVURLLCConfig, UAVURLLCVecEnv
 
 #: Task variants and their env ids (registered by ``uav_urllc``).
 VARIANTS = {
@@ -201,6 +202,17 @@ def _command(spec: RunSpec) -> str:
     return "python -m sb3_gaxnet.reproduce " + " ".join(shlex.quote(a) for a in arguments)
 
 
+def _start_run(spec: RunSpec) -> dict[str, Any]:
+    """Prepare a run's folder (a rerun is unfinished until it ends) and write its command and config; its identity."""
+    path = spec.path
+    (path / "summary.json").unlink(missing_ok=True)
+    path.mkdir(parents=True, exist_ok=True)
+    identity = spec.identity()
+    (path / "command.txt").write_text(_command(spec) + "\n")
+    write_json(path / "config.json", {**identity, "out": spec.out})
+    return identity
+
+
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Train (unless a reference) and evaluate one learner x seed from scratch; returns its summary."""
     import torch
@@ -208,25 +220,57 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     from sb3_gaxnet.evaluation import RandomPolicy, evaluate
 
     torch.set_num_threads(1)
-    path = spec.path
-    (path / "summary.json").unlink(missing_ok=True)  # a rerun (--force) is unfinished until it ends
-    path.mkdir(parents=True, exist_ok=True)
-    config = spec.config()
     start = time.time()
-    identity = spec.identity()
-    (path / "command.txt").write_text(_command(spec) + "\n")
-    write_json(path / "config.json", {**identity, "out": spec.out})
+    identity = _start_run(spec)
+    config = spec.config()
     if spec.learner in REFERENCES:
         policy = GreedyChasePolicy(config) if spec.learner == "greedy" else RandomPolicy(spec.seed)
         result = evaluate(policy, spec.final_episodes, seed=FINAL_SEED, config=config)
     else:
-        model, actor = build_learner(spec.learner, spec.hyperparams(), spec.seed, config, str(path / "monitor.csv"))
+        model, actor = build_learner(spec.learner, spec.hyperparams(), spec.seed, config, str(spec.path / "monitor.csv"))
         agents_per_entry = config.n_uavs if spec.learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
         callback = _EvaluationCallback(spec, config, actor, agents_per_entry)
         model.learn(spec.episodes * config.episode_length * agents_per_entry, callback=callback)
         result = evaluate(actor(model), spec.final_episodes, seed=FINAL_SEED, config=config)
     extra = {"wall_time_s": time.time() - start, "learner": spec.learner, "seed": spec.seed, "identity": identity}
-    return _save_result(path, result, extra)
+    return _save_result(spec.path, result, extra)
+
+
+def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The runs ``specs`` of one value learner that differ only in their seeds, trained as one
+    :class:`~sb3_gaxnet.Population`; each run's files are those :func:`run_one` writes (replica k is the run
+    of its seed alone), with the population's wall time divided among them. Returns their summaries."""
+    import torch
+
+    from sb3_gaxnet import GAXNetQMIX, Population
+    from sb3_gaxnet.evaluation import evaluate
+    from sb3_gaxnet.zoo import constructor_arguments
+
+    different = {(spec.learner, spec.variant, spec.hparams, spec.overrides, spec.episodes) for spec in specs}
+    if len(different) != 1 or specs[0].learner in (*REFERENCES, *PPO_LEARNERS):
+        raise ValueError(f"a population trains one value learner's runs that differ only in seed, got {sorted(different)}")
+    torch.set_num_threads(1)
+    start = time.time()
+    identities = [_start_run(spec) for spec in specs]
+    config = specs[0].config()
+    arguments, n_envs, _ = constructor_arguments(specs[0].hyperparams())
+    by_seed = {spec.seed: spec for spec in specs}
+
+    def env_of(seed: int) -> VecEnv:
+        venv = UAVURLLCVecEnv(n_envs, config=config)
+        venv.seed(seed)
+        return VecMonitor(venv, filename=str(by_seed[seed].path / "monitor.csv"))
+
+    population = Population(GAXNetQMIX, env_of, seeds=list(by_seed), device="cpu", **arguments)
+    callbacks = [_EvaluationCallback(spec, config, lambda model: model, 1) for spec in specs]
+    population.learn(specs[0].episodes * config.episode_length, callback=callbacks)
+    wall_time = (time.time() - start) / len(specs)
+    summaries = []
+    for spec, model, identity in zip(specs, population.models, identities):
+        result = evaluate(model, spec.final_episodes, seed=FINAL_SEED, config=config)
+        extra = {"wall_time_s": wall_time, "population": len(specs), "learner": spec.learner, "seed": spec.seed}
+        summaries.append(_save_result(spec.path, result, {**extra, "identity": identity}))
+    return summaries
 
 
 class PeriodicEvaluation(BaseCallback):
@@ -282,8 +326,6 @@ class _EvaluationCallback(PeriodicEvaluation):
 def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVURLLCConfig, monitor_file: str | None = None):
     """A trained learner's model on the task ``config`` with the Zoo-style hyperparameters ``params``
     (their ``env_kwargs`` are expected in ``config``), and a function making its joint-env actor."""
-    from stable_baselines3.common.vec_env import VecMonitor
-
     from sb3_gaxnet.zoo import constructor_arguments
 
     arguments, n_envs, _ = constructor_arguments(params)
@@ -300,7 +342,6 @@ def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVUR
         algorithm = MAPPO if with_state else PPO
         return algorithm(arguments.pop("policy"), env, seed=seed, device="cpu", **arguments), SharedPolicyActor
     from sb3_gaxnet import GAXNetQMIX
-    from uav_urllc import UAVURLLCVecEnv
 
     venv = UAVURLLCVecEnv(n_envs, config=config)
     venv.seed(seed)

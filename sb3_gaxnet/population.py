@@ -1,0 +1,312 @@
+"""Population training: several independent runs of a :class:`~sb3_gaxnet.GAXNetQMIX` in lockstep in one
+process, every gradient step of all of them one batched computation.
+
+.. code-block:: python
+
+    from sb3_gaxnet import GAXNetQMIX, Population
+
+    population = Population(GAXNetQMIX, "UAVURLLC-v0", seeds=[0, 1, 2, 3, 4], policy="GAXNetPolicy")
+    population.learn(100_000)
+    population.models[2].save("gaxnet_seed_2")  # a normal GAXNetQMIX model
+
+Each replica is a normal model with its own seed, environments, episode replay, sampling stream, ε schedule,
+target updates, gradient clipping, optimiser state and logs; replica k computes what a model made with seed k
+alone computes (tested, to float tolerance). What is shared is the update: the parameters of all replicas are
+stacked on a replica axis and the loss (both unrolls, both mixers, the targets) and its gradient are mapped
+over it with ``torch.func.vmap``, so each operation runs once for all replicas. Acting stays per replica (it
+is a few per cent of a run).
+
+How much that saves depends on the device: on a CPU core an update of 5 replicas costs about 4 single ones,
+because the update is already compute-bound at batch 64 (``make bench`` reports the cost of an update against
+the batch); on a GPU, where one update leaves the device mostly idle, the population is where the saving is.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.vec_env import VecEnv
+from torch import nn
+
+from sb3_gaxnet.common.buffers import EpisodeBatch
+from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX, Networks
+
+#: Constructor arguments that shape the batched update: every replica must have the same.
+LOCKSTEP_ARGUMENTS = (
+    "policy_class",
+    "policy_kwargs",
+    "mixer",
+    "batch_size",
+    "gradient_steps",
+    "train_freq",
+    "n_envs",
+    "gamma",
+    "td_lambda",
+    "double_q",
+    "advantage_coef",
+    "shaping_coef",
+    "device",
+)
+
+
+class _Unroll(nn.Module):
+    """``forward`` = the agent network's ``unroll``, so that ``torch.func.functional_call`` can run it."""
+
+    def __init__(self, network: nn.Module) -> None:
+        super().__init__()
+        self.network = network
+
+    def forward(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+        return self.network.unroll(observations, actions)
+
+
+def _capture_rng() -> tuple[Any, ...]:
+    return random.getstate(), np.random.get_state(), th.get_rng_state()
+
+
+def _restore_rng(state: tuple[Any, ...]) -> None:
+    random.setstate(state[0])
+    np.random.set_state(state[1])
+    th.set_rng_state(state[2])
+
+
+class Population:
+    """R replicas of ``algorithm`` trained in lockstep (see the module docstring).
+
+    :param algorithm: :class:`~sb3_gaxnet.GAXNetQMIX` or a subclass (e.g. :class:`~sb3_gaxnet.QMIX`)
+    :param env: an env id, or a function of a replica's seed that returns its ``VecEnv``
+    :param seeds: one replica per seed
+    :param replica_kwargs: per-replica constructor arguments over ``kwargs`` (one dict per seed), e.g. other
+        exploration settings or learning rates; the arguments in :data:`LOCKSTEP_ARGUMENTS` must agree
+    :param kwargs: constructor arguments of every replica (``policy``, ``n_envs`` is the env's business, ...)
+    """
+
+    def __init__(
+        self,
+        algorithm: type[GAXNetQMIX] = GAXNetQMIX,
+        env: str | Callable[[int], VecEnv] = "UAVURLLC-v0",
+        seeds: Sequence[int] = (0,),
+        replica_kwargs: Sequence[dict[str, Any]] | None = None,
+        **kwargs,
+    ) -> None:
+        seeds = [int(seed) for seed in seeds]
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+        if replica_kwargs is not None and len(replica_kwargs) != len(seeds):
+            raise ValueError(f"replica_kwargs must hold one dict per seed ({len(seeds)}), got {len(replica_kwargs)}")
+        self.seeds = seeds
+        self.models: list[GAXNetQMIX] = []
+        self._rng_states: list[tuple[Any, ...]] = []
+        for k, seed in enumerate(seeds):
+            arguments = {**kwargs, **(replica_kwargs[k] if replica_kwargs else {})}
+            self.models.append(algorithm(env=env(seed) if callable(env) else env, seed=seed, **arguments))
+            self._rng_states.append(_capture_rng())  # what the model's own seeding left, as in a run alone
+        self._check_lockstep()
+
+    def __len__(self) -> int:
+        return len(self.models)
+
+    def _check_lockstep(self) -> None:
+        first = self.models[0]
+        for k, model in enumerate(self.models[1:], start=1):
+            for name in LOCKSTEP_ARGUMENTS:
+                mine, theirs = getattr(model, name, None), getattr(first, name, None)
+                if mine != theirs:
+                    raise ValueError(
+                        f"replica {k} (seed {self.seeds[k]}) has {name}={mine!r}, replica 0 has {theirs!r}: "
+                        f"the replicas of a population must agree on {', '.join(LOCKSTEP_ARGUMENTS)}"
+                    )
+
+    @contextmanager
+    def _random_streams(self, k: int) -> Iterator[None]:
+        """Run under replica k's own global random state (Python, numpy, torch), as if it were alone."""
+        _restore_rng(self._rng_states[k])
+        try:
+            yield
+        finally:
+            self._rng_states[k] = _capture_rng()
+
+    # ------------------------------------------------------------------ training
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback | Sequence[MaybeCallback] = None,
+        log_interval: int = 4,
+        tb_log_name: str = "GAXNetQMIX",
+        progress_bar: bool = False,
+    ) -> Population:
+        """Train every replica for ``total_timesteps`` environment steps (SB3's ``learn`` loop, in lockstep).
+
+        :param callback: one callback for every replica, or a sequence with one per replica
+        :param tb_log_name: replica k logs under ``<tb_log_name>_replica_<k>``
+        """
+        callbacks = list(callback) if isinstance(callback, Sequence) else [callback] * len(self)
+        if len(callbacks) != len(self):
+            raise ValueError(f"callback must be one callback or one per replica ({len(self)}), got {len(callbacks)}")
+        totals, active = [], []
+        for k, model in enumerate(self.models):
+            with self._random_streams(k):
+                total, callbacks[k] = model._setup_learn(
+                    total_timesteps, callbacks[k], True, f"{tb_log_name}_replica_{k}", progress_bar
+                )
+                callbacks[k].on_training_start(locals(), globals())
+            totals.append(total)
+            active.append(k)
+        while active:
+            to_train: dict[int, list[int]] = defaultdict(list)  # gradient steps -> replicas
+            for k in list(active):
+                model = self.models[k]
+                with self._random_streams(k):
+                    rollout = model.collect_rollouts(
+                        model.env,
+                        train_freq=model.train_freq,
+                        action_noise=model.action_noise,
+                        callback=callbacks[k],
+                        learning_starts=model.learning_starts,
+                        replay_buffer=model.replay_buffer,
+                        log_interval=log_interval,
+                    )
+                if not rollout.continue_training:
+                    active.remove(k)
+                    continue
+                if model.num_timesteps > 0 and model.num_timesteps > model.learning_starts:
+                    steps = model.gradient_steps if model.gradient_steps >= 0 else rollout.episode_timesteps
+                    if steps > 0:
+                        to_train[steps].append(k)
+            for steps, replicas in to_train.items():
+                self.train(replicas, steps)
+            active = [k for k in active if self.models[k].num_timesteps < totals[k]]
+        for k in range(len(self)):
+            callbacks[k].on_training_end()
+        return self
+
+    def train(self, replicas: Sequence[int], gradient_steps: int) -> None:
+        """``gradient_steps`` updates of the given replicas, each step one batched computation for all of them
+        (a replica whose replay holds fewer than ``batch_size`` episodes skips, as ``GAXNetQMIX.train`` does)."""
+        replicas = [k for k in replicas if self.models[k].replay_buffer.n_episodes >= self.models[k].batch_size]
+        if not replicas:
+            return
+        models = [self.models[k] for k in replicas]
+        for model in models:
+            model._start_training()
+        stats: list[dict[str, list[float]]] = [defaultdict(list) for _ in models]
+        for _ in range(gradient_steps):
+            batches = []
+            for k, model in zip(replicas, models):
+                with self._random_streams(k):
+                    batches.append(model._sample(model.batch_size))
+            gradients, losses, parts = self._gradients(models, batches)
+            for i, model in enumerate(models):
+                model.policy.optimizer.zero_grad()
+                for parameter, gradient in zip(_trained_parameters(model), gradients):
+                    parameter.grad = gradient[i]
+                step_stats, priorities = model._loss_statistics(batches[i], *(part[i] for part in parts))
+                model._finish_step(batches[i], priorities, {**step_stats, "loss": losses[i].item()}, stats[i])
+        for model, model_stats in zip(models, stats):
+            model._finish_training(gradient_steps, model_stats)
+
+    @staticmethod
+    def _gradients(models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
+        """The loss gradients of every replica on its own batch, mapped over the replica axis: the gradients
+        (one stacked tensor per trained parameter, in :func:`_trained_parameters` order), the losses and the
+        loss parts (TD error, mixed value, targets), all with the replica axis first."""
+        from torch.func import functional_call, grad, vmap
+
+        template = models[0]
+        owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
+        modules = {role: getattr(template, owner) for role, owner in owners.items()}
+        modules["q"], modules["target_q"] = _Unroll(modules["q"]), _Unroll(modules["target_q"])
+        # parameters stacked over replicas; buffers (index tables, agent ids) are the same for all and stay unbatched
+        stacked = {
+            role: {
+                name: th.stack([dict(getattr(model, owners[role]).named_parameters())[name].detach() for model in models])
+                for name, _ in getattr(template, owners[role]).named_parameters()
+            }
+            for role in modules
+        }
+        buffers = {role: dict(modules[role].named_buffers()) for role in modules}
+        steps = max(batch.actions.shape[1] for batch in batches)
+        batch_tensors = _stack_batches(batches, steps)
+
+        def loss(params: dict[str, dict[str, th.Tensor]], targets: dict[str, dict[str, th.Tensor]], tensors: dict[str, Any]):
+            def call(role, *args):
+                names = {f"network.{n}" if role.endswith("q") else n: p for n, p in (params | targets)[role].items()}
+                return functional_call(modules[role], {**names, **buffers[role]}, args)
+
+            networks = Networks(
+                lambda obs, actions: call("q", obs, actions),
+                lambda obs, actions: call("target_q", obs, actions),
+                lambda qs, state: call("mixer", qs, state),
+                lambda qs, state: call("target_mixer", qs, state),
+            )
+            batch = EpisodeBatch(**tensors)
+            value, td_error, q_tot, target_values = template._td_loss(batch, networks)
+            return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
+
+        trained = {role: stacked[role] for role in ("q", "mixer")}
+        frozen = {role: stacked[role] for role in ("target_q", "target_mixer")}
+        gradients, (losses, *parts) = vmap(grad(loss, has_aux=True))(trained, frozen, batch_tensors)
+        flat = [*gradients["q"].values(), *gradients["mixer"].values()]
+        return flat, losses, tuple(parts)
+
+    # ------------------------------------------------------------------ saving
+    def save(self, folder: str | Path) -> None:
+        """Every replica as ``replica_<k>.zip`` (a normal model file) and ``population.json`` (the seeds)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for k, model in enumerate(self.models):
+            model.save(folder / f"replica_{k}.zip")
+        meta = {"algorithm": type(self.models[0]).__name__, "seeds": self.seeds}
+        (folder / "population.json").write_text(json.dumps(meta, indent=2) + "\n")
+
+    @classmethod
+    def load(
+        cls, folder: str | Path, algorithm: type[GAXNetQMIX] = GAXNetQMIX, env: Callable[[int], VecEnv] | None = None, **kwargs
+    ) -> Population:
+        """A population saved by :meth:`save`; ``env(seed)`` gives replica k its env to go on training."""
+        folder = Path(folder)
+        meta_file = folder / "population.json"
+        if not meta_file.exists():
+            raise FileNotFoundError(f"{folder} holds no saved population (no population.json)")
+        meta = json.loads(meta_file.read_text())
+        population = cls.__new__(cls)
+        population.seeds = list(meta["seeds"])
+        population.models = [
+            algorithm.load(folder / f"replica_{k}.zip", env=None if env is None else env(seed), **kwargs)
+            for k, seed in enumerate(population.seeds)
+        ]
+        population._rng_states = [_capture_rng() for _ in population.seeds]
+        population._check_lockstep()
+        return population
+
+
+def _trained_parameters(model: GAXNetQMIX) -> list[nn.Parameter]:
+    return [*model.q_net.parameters(), *model.mixer_net.parameters()]
+
+
+def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:
+    """The replicas' batches as one batch with a replica axis first, each padded to ``steps`` steps (padding
+    is masked out of the loss and, the unroll being causal, changes no real step)."""
+
+    def pad(tensor: th.Tensor, length: int) -> th.Tensor:
+        missing = length - tensor.shape[1]
+        if missing == 0:
+            return tensor
+        return th.cat([tensor, tensor.new_zeros((tensor.shape[0], missing, *tensor.shape[2:]))], dim=1)
+
+    observations = {key: th.stack([pad(b.observations[key], steps + 1) for b in batches]) for key in batches[0].observations}
+    tensors: dict[str, Any] = {"observations": observations}
+    for field in ("actions", "rewards", "terminated", "mask"):
+        tensors[field] = th.stack([pad(getattr(b, field), steps) for b in batches])
+    if batches[0].weights is not None:
+        tensors["weights"] = th.stack([b.weights for b in batches])
+    return tensors

@@ -1,0 +1,80 @@
+"""Population training: replica k is the run of seed k alone; lockstep checks; saving."""
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_gaxnet import QMIX, GAXNetQMIX, Population
+from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
+
+SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_steps": 2, "target_update_interval": 4}
+
+
+@pytest.mark.parametrize(
+    "algorithm, kwargs",
+    [
+        (GAXNetQMIX, {"policy": "GAXNetPolicy"}),
+        (QMIX, {"prioritized_replay": True, "td_lambda": 0.0, "exploration_fraction": 0.5}),
+    ],
+)
+def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs):
+    """Same actions in the replay, same parameters after 18 updates and two target copies (float tolerance)."""
+    seeds = [3, 7]
+    population = Population(algorithm, lambda seed: make_uav_vec_env(2, seed=seed), seeds=seeds, **SMALL, **kwargs)
+    population.learn(400)
+    for replica, seed in zip(population.models, seeds):
+        solo = algorithm(env=make_uav_vec_env(2, seed=seed), seed=seed, **SMALL, **kwargs)
+        solo.learn(400)
+        assert replica._n_updates == solo._n_updates == 18
+        n = solo.replay_buffer.n_episodes
+        np.testing.assert_array_equal(replica.replay_buffer.actions[:n], solo.replay_buffer.actions[:n])
+        for mine, theirs in zip(replica.policy.state_dict().values(), solo.policy.state_dict().values()):
+            th.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-5)
+    first, second = (model.policy.state_dict() for model in population.models)
+    assert any(not th.allclose(a, b) for a, b in zip(first.values(), second.values()))  # independent replicas
+
+
+def test_replicas_must_agree_on_the_update():
+    with pytest.raises(ValueError, match=r"replica 1 .* gamma=0.9.* must agree"):
+        Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"gamma": 0.9}])
+    with pytest.raises(ValueError, match="distinct"):
+        Population(QMIX, "UAVURLLC-v0", seeds=[0, 0])
+    population = Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"exploration_final_eps": 0.2}])
+    assert [model.exploration_final_eps for model in population.models] == [0.05, 0.2]
+    with pytest.raises(ValueError, match="one per replica"):
+        population.learn(20, callback=[None])
+
+
+def test_save_and_load_the_population(tmp_path):
+    population = Population(QMIX, lambda seed: make_uav_vec_env(2, seed=seed), seeds=[0, 1], **SMALL)
+    population.learn(200)
+    population.save(tmp_path / "population")
+    loaded = Population.load(tmp_path / "population", QMIX, env=lambda seed: make_uav_vec_env(2, seed=seed))
+    assert loaded.seeds == [0, 1] and len(loaded) == 2
+    venv = UAVURLLCVecEnv(2)
+    venv.seed(5)
+    obs = venv.reset()
+    for before, after in zip(population.models, loaded.models):
+        np.testing.assert_array_equal(before.predict(obs, deterministic=True)[0], after.predict(obs, deterministic=True)[0])
+    loaded.learn(100)  # goes on training
+    with pytest.raises(FileNotFoundError, match=r"population\.json"):
+        Population.load(tmp_path / "nothing")
+
+
+def test_the_benchmark_with_population_gives_the_runs_alone(tmp_path):
+    import json
+
+    from sb3_gaxnet.reproduce.cli import main
+
+    arguments = ["--smoke", "--learners", "qmix", "greedy", "--workers", "1"]
+    main([*arguments, "--out", str(tmp_path / "alone")])
+    main([*arguments, "--population", "--out", str(tmp_path / "population")])
+    for learner in ("qmix", "greedy"):
+        for seed in (0, 1):
+            runs = [
+                tmp_path / out / "paper" / "paper" / learner / f"seed_{seed}" / "summary.json"
+                for out in ("alone", "population")
+            ]
+            alone, population = (json.loads(run.read_text()) for run in runs)
+            assert population["return_mean"] == pytest.approx(alone["return_mean"], abs=1e-6)
+            assert population.get("population") == (2 if learner == "qmix" else None)
