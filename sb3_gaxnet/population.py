@@ -16,9 +16,10 @@ stacked on a replica axis and the loss (both unrolls, both mixers, the targets) 
 over it with ``torch.func.vmap``, so each operation runs once for all replicas. Acting stays per replica (it
 is a few per cent of a run).
 
-How much that saves depends on the device: on a CPU core an update of 5 replicas costs about 4 single ones,
-because the update is already compute-bound at batch 64 (``make bench`` reports the cost of an update against
-the batch); on a GPU, where one update leaves the device mostly idle, the population is where the saving is.
+Whether that saves time depends on the device. On a CPU core it does not: the update is already
+compute-bound at batch 64, and 5 replicas take about 5.5 times one model (``make bench``), a little more than
+running them one after the other. It is built for a GPU, where one update of these small networks leaves the
+device mostly idle (``scripts/gpu_population.py``; not run yet).
 """
 
 from __future__ import annotations
@@ -70,13 +71,16 @@ class _Unroll(nn.Module):
 
 
 def _capture_rng() -> tuple[Any, ...]:
-    return random.getstate(), np.random.get_state(), th.get_rng_state()
+    cuda = th.cuda.get_rng_state_all() if th.cuda.is_available() else None
+    return random.getstate(), np.random.get_state(), th.get_rng_state(), cuda
 
 
 def _restore_rng(state: tuple[Any, ...]) -> None:
     random.setstate(state[0])
     np.random.set_state(state[1])
     th.set_rng_state(state[2])
+    if state[3] is not None:
+        th.cuda.set_rng_state_all(state[3])
 
 
 class Population:
