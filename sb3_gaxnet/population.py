@@ -12,12 +12,13 @@ process, every gradient step of all of them one batched computation.
 Each replica is a normal model with its own seed, environments, episode replay, sampling stream, ε schedule,
 target updates, gradient clipping, optimiser state and logs; replica k computes what a model made with seed k
 alone computes (tested, to float tolerance). What is shared is the update: the parameters of all replicas are
-stacked on a replica axis and the loss (both unrolls, both mixers, the targets) and its gradient are mapped
-over it with ``torch.func.vmap``, so each operation runs once for all replicas. Acting stays per replica (it
+stacked on a replica axis, the loss (both unrolls, both mixers, the targets) is mapped over it with
+``torch.func.vmap``, so each operation runs once for all replicas, and autograd differentiates the sum of the
+replicas' losses (each replica's parameters only reach its own loss). Acting stays per replica (it
 is a few per cent of a run).
 
-Whether that saves time depends on the device. On a CPU core it does not: the update is already
-compute-bound at batch 64, and 5 replicas take about 5.5 times one model (``make bench``), a little more than
+Whether that saves time depends on the device. On a CPU core hardly: the update is already
+compute-bound at batch 64, and 5 replicas take about 4.5 times one model (``make bench``), a tenth less than
 running them one after the other. It is built for a GPU, where one update of these small networks leaves the
 device mostly idle (``scripts/gpu_population.py``; not run yet).
 """
@@ -220,10 +221,11 @@ class Population:
 
     @staticmethod
     def _gradients(models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
-        """The loss gradients of every replica on its own batch, mapped over the replica axis: the gradients
+        """The loss gradients of every replica on its own batch (the loss mapped over the replica axis, autograd
+        through the sum of the losses): the gradients
         (one stacked tensor per trained parameter, in :func:`_trained_parameters` order), the losses and the
         loss parts (TD error, mixed value, targets), all with the replica axis first."""
-        from torch.func import functional_call, grad, vmap
+        from torch.func import functional_call, vmap
 
         template = models[0]
         owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
@@ -256,11 +258,12 @@ class Population:
             value, td_error, q_tot, target_values = template._td_loss(batch, networks)
             return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
 
-        trained = {role: stacked[role] for role in ("q", "mixer")}
+        trained = {role: {n: p.requires_grad_(True) for n, p in stacked[role].items()} for role in ("q", "mixer")}
         frozen = {role: stacked[role] for role in ("target_q", "target_mixer")}
-        gradients, (losses, *parts) = vmap(grad(loss, has_aux=True))(trained, frozen, batch_tensors)
-        flat = [*gradients["q"].values(), *gradients["mixer"].values()]
-        return flat, losses, tuple(parts)
+        values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors)
+        leaves = [*trained["q"].values(), *trained["mixer"].values()]
+        flat = th.autograd.grad(values.sum(), leaves)
+        return list(flat), losses, tuple(parts)
 
     # ------------------------------------------------------------------ saving
     def save(self, folder: str | Path) -> None:
