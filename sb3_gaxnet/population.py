@@ -212,7 +212,7 @@ class Population:
             gradients, losses, parts = self._gradients(models, batches)
             for i, model in enumerate(models):
                 model.policy.optimizer.zero_grad()
-                for parameter, gradient in zip(_trained_parameters(model), gradients):
+                for parameter, gradient in zip(model._trained_parameters(), gradients):
                     parameter.grad = gradient[i]
                 step_stats, priorities = model._loss_statistics(batches[i], *(part[i] for part in parts))
                 model._finish_step(batches[i], priorities, {**step_stats, "loss": losses[i].item()}, stats[i])
@@ -223,7 +223,7 @@ class Population:
     def _gradients(models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
         """The loss gradients of every replica on its own batch (the loss mapped over the replica axis, autograd
         through the sum of the losses): the gradients
-        (one stacked tensor per trained parameter, in :func:`_trained_parameters` order), the losses and the
+        (one stacked tensor per trained parameter, in ``GAXNetQMIX._trained_parameters`` order), the losses and the
         loss parts (TD error, mixed value, targets), all with the replica axis first."""
         from torch.func import functional_call, vmap
 
@@ -231,11 +231,15 @@ class Population:
         owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
         modules = {role: getattr(template, owner) for role, owner in owners.items()}
         modules["q"], modules["target_q"] = _Unroll(modules["q"]), _Unroll(modules["target_q"])
-        # parameters stacked over replicas; buffers (index tables, agent ids) are the same for all and stay unbatched
+        # parameters stacked over replicas, under the names functional_call expects (the wrapper's, which
+        # list the same parameters in the same order); buffers (index tables, agent ids) are the same for
+        # all replicas and stay unbatched
         stacked = {
             role: {
-                name: th.stack([dict(getattr(model, owners[role]).named_parameters())[name].detach() for model in models])
-                for name, _ in getattr(template, owners[role]).named_parameters()
+                name: th.stack([parameter.detach() for parameter in replica])
+                for (name, _), replica in zip(
+                    modules[role].named_parameters(), zip(*(getattr(model, owners[role]).parameters() for model in models))
+                )
             }
             for role in modules
         }
@@ -245,8 +249,7 @@ class Population:
 
         def loss(params: dict[str, dict[str, th.Tensor]], targets: dict[str, dict[str, th.Tensor]], tensors: dict[str, Any]):
             def call(role, *args):
-                names = {f"network.{n}" if role.endswith("q") else n: p for n, p in (params | targets)[role].items()}
-                return functional_call(modules[role], {**names, **buffers[role]}, args)
+                return functional_call(modules[role], {**(params | targets)[role], **buffers[role]}, args)
 
             networks = Networks(
                 lambda obs, actions: call("q", obs, actions),
@@ -294,10 +297,6 @@ class Population:
         population._rng_states = [_capture_rng() for _ in population.seeds]
         population._check_lockstep()
         return population
-
-
-def _trained_parameters(model: GAXNetQMIX) -> list[nn.Parameter]:
-    return [*model.q_net.parameters(), *model.mixer_net.parameters()]
 
 
 def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:

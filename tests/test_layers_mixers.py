@@ -18,14 +18,6 @@ def test_agent_linear_applies_each_agents_own_linear():
     assert not th.allclose(y[0], x[0] @ layer.weight[1] + layer.bias[1])
 
 
-def test_agent_linear_on_one_block_of_a_concatenated_input():
-    th.manual_seed(0)
-    layer = AgentLinear(3, 5, 4)
-    left, right = th.randn(3, 7, 2), th.randn(3, 7, 3)
-    blocks = layer(left, rows=slice(0, 2)) + layer(right, rows=slice(2, None), bias=False)
-    th.testing.assert_close(blocks, layer(th.cat([left, right], dim=-1)))
-
-
 def test_shared_agent_linear_uses_one_set_of_weights():
     layer = AgentLinear(3, 5, 4, share=True)
     x = th.randn(2, 3, 5)

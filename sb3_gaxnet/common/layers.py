@@ -40,20 +40,13 @@ class AgentLinear(nn.Module):
     def shared(self) -> bool:
         return self.weight.shape[0] == 1
 
-    def forward(self, x: th.Tensor, rows: slice | None = None, bias: bool = True) -> th.Tensor:
-        """``(N, *rest, in) -> (N, *rest, out)``.
-
-        :param rows: use only these input rows of the weights: the map of one block of an input that
-            is read concatenated with others (``x`` then holds that block only)
-        :param bias: add the bias (leave it to one block when summing blocks)
-        """
-        weight = self.weight if rows is None else self.weight[:, rows]
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """``(N, *rest, in) -> (N, *rest, out)``."""
         if self.shared:
-            y = x @ weight[0]
-            return y + self.bias[0] if bias else y
+            return x @ self.weight[0] + self.bias[0]
         n_agents, rest = x.shape[0], x.shape[1:-1]
-        x_agents = x.reshape(n_agents, -1, x.shape[-1])  # agent n's rows are one matrix of a single bmm
-        y = th.baddbmm(self.bias[:, None, :], x_agents, weight) if bias else th.bmm(x_agents, weight)
+        x_agents = x.reshape(n_agents, -1, self.in_features)  # agent n's rows are one matrix of a single bmm
+        y = th.baddbmm(self.bias[:, None, :], x_agents, self.weight)
         return y.reshape(n_agents, *rest, self.out_features)
 
     def keep_agents_(self, agent_ids: list[int]) -> None:

@@ -485,11 +485,14 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         """The rest of a gradient step once the gradients are in place: priorities, clipping, the optimiser."""
         if isinstance(self.replay_buffer, PrioritizedEpisodeReplayBuffer):
             self.replay_buffer.update_priorities(batch.indices, priorities)
-        parameters = [*self.q_net.parameters(), *self.mixer_net.parameters()]
-        grad_norm = th.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
+        grad_norm = th.nn.utils.clip_grad_norm_(self._trained_parameters(), self.max_grad_norm)
         self.policy.optimizer.step()
         for key, value in {**step_stats, "grad_norm": grad_norm.item()}.items():
             stats[key].append(value)
+
+    def _trained_parameters(self) -> list[th.nn.Parameter]:
+        """What the optimiser trains: the agent network's parameters, then the mixer's."""
+        return [*self.q_net.parameters(), *self.mixer_net.parameters()]
 
     def _finish_training(self, gradient_steps: int, stats: dict[str, list[float]]) -> None:
         self._n_updates += gradient_steps
@@ -576,7 +579,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             target_q = target_q.masked_fill(~available[:, :-1], -th.inf)
         best = target_q.max(dim=-1).values
         best = th.where(th.isinf(best), taken, best)
-        target_mixer = target_mixer or self.mixer_net_target
+        target_mixer = self.mixer_net_target if target_mixer is None else target_mixer
         return target_mixer(best, state) - target_mixer(taken, state)
 
     def _training_rewards(self, batch: EpisodeBatch) -> th.Tensor:

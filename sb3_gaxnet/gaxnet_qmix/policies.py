@@ -208,7 +208,11 @@ class AttentionQNetwork(MultiAgentQNetwork):
     def receive(self, state: AttentionState) -> th.Tensor | None:
         if not self.exchange:
             return None
-        sent = state.sent  # wbar^{t-1}: (B, N, N-1), entry (m, k) is what m sent its k-th other agent
+        return self._deliver(state.sent)
+
+    def _deliver(self, sent: th.Tensor) -> th.Tensor:
+        """``sent`` (wbar^{t-1}, ``(B, N, N-1)``, entry (m, k) what m sent its k-th other agent) as each
+        agent receives it: entry (n, j) what n's j-th other agent sent n."""
         return sent.reshape(sent.shape[0], -1)[:, self.transpose_index].reshape(sent.shape)
 
     @property
@@ -270,7 +274,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         if self.exchange:
             sent, srs = state.sent, []
             for sr_gates, observable in zip(self._sr_gates(weights).unbind(1), obs["observable"].unbind(1)):
-                received = agents_first(self.receive(AttentionState(state.hidden, sent)))
+                received = agents_first(self._deliver(sent))
                 srs.append(self._sr_step(sr_gates, observable, received))
                 sent = agents_first(srs[-1])
             sr = th.stack(srs, dim=1)
@@ -329,10 +333,7 @@ class RNNQNetwork(MultiAgentQNetwork):
         batch, rows = observations["own"].shape[:2]
         last_action = None
         if self.last_action:  # row t reads the action of step t - 1 (zeros at t = 0)
-            # a comparison, not F.one_hot, which checks the values and so cannot be mapped over replicas
-            one_hot = (actions.long().unsqueeze(-1) == th.arange(self.joint.n_actions, device=actions.device)).to(
-                observations["own"].dtype
-            )
+            one_hot = self._one_hot(actions, observations["own"].dtype)
             last_action = agents_first(th.cat([th.zeros_like(one_hot[:, :1]), one_hot], dim=1)[:, :rows], time=True)
         obs = {key: agents_first(observations[key], time=True) for key in NETWORK_KEYS}
         z = self.rnn.scan(self._encode(obs, last_action), agents_first(self.initial_state(batch, actions.device).hidden))
@@ -341,7 +342,11 @@ class RNNQNetwork(MultiAgentQNetwork):
     def observe_actions(self, state: RNNState, actions: th.Tensor) -> RNNState:
         if not self.last_action:
             return state
-        return state._replace(last_action=F.one_hot(actions.long(), self.joint.n_actions).to(state.hidden.dtype))
+        return state._replace(last_action=self._one_hot(actions, state.hidden.dtype))
+
+    def _one_hot(self, actions: th.Tensor, dtype: th.dtype) -> th.Tensor:
+        # a comparison, not F.one_hot, which checks the values and so cannot be mapped over replicas
+        return (actions.long().unsqueeze(-1) == th.arange(self.joint.n_actions, device=actions.device)).to(dtype)
 
 
 class MultiAgentQPolicy(BasePolicy):

@@ -257,9 +257,7 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     by_seed = {spec.seed: spec for spec in specs}
 
     def env_of(seed: int) -> VecEnv:
-        venv = UAVURLLCVecEnv(n_envs, config=config)
-        venv.seed(seed)
-        return VecMonitor(venv, filename=str(by_seed[seed].path / "monitor.csv"))
+        return _uav_vec_env(n_envs, config, seed, str(by_seed[seed].path / "monitor.csv"))
 
     population = Population(GAXNetQMIX, env_of, seeds=list(by_seed), device="cpu", **arguments)
     callbacks = [_EvaluationCallback(spec, config, lambda model: model, 1) for spec in specs]
@@ -343,7 +341,12 @@ def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVUR
         return algorithm(arguments.pop("policy"), env, seed=seed, device="cpu", **arguments), SharedPolicyActor
     from sb3_gaxnet import GAXNetQMIX
 
+    model = GAXNetQMIX(env=_uav_vec_env(n_envs, config, seed, monitor_file), seed=seed, device="cpu", **arguments)
+    return model, lambda m: m
+
+
+def _uav_vec_env(n_envs: int, config: UAVURLLCConfig, seed: int, monitor_file: str | None) -> VecEnv:
+    """The value learners' training env: the batched task, seeded, with a monitor file."""
     venv = UAVURLLCVecEnv(n_envs, config=config)
     venv.seed(seed)
-    model = GAXNetQMIX(env=VecMonitor(venv, filename=monitor_file), seed=seed, device="cpu", **arguments)
-    return model, lambda m: m
+    return VecMonitor(venv, filename=monitor_file)
