@@ -56,6 +56,7 @@ LOCKSTEP_ARGUMENTS = (
     "double_q",
     "advantage_coef",
     "shaping_coef",
+    "agent_td_coef",
     "device",
 )
 
@@ -315,4 +316,6 @@ def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:
         tensors[field] = th.stack([pad(getattr(b, field), steps) for b in batches])
     if batches[0].weights is not None:
         tensors["weights"] = th.stack([b.weights for b in batches])
+    if batches[0].agent_rewards is not None:
+        tensors["agent_rewards"] = th.stack([pad(b.agent_rewards, steps) for b in batches])
     return tensors

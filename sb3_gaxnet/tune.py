@@ -70,6 +70,7 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
     ``mixer``                     ``qmix`` or ``vdn`` (the sum)
     ``dueling``                   a dueling head on every agent's Q (V + A - mean A)
     ``shaping_coef``              0, 1, 3: potential-based shaping of the training reward
+    ``agent_td_coef``             0 or 1: the per-agent TD loss on each agent's part of the reward
     ``prioritized_replay``        uniform or prioritised episode replay
     ``time_feature``              the task's time feature, with episode ends as terminations
     ============================  =====================================================================
@@ -99,6 +100,7 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
             "dueling": trial.suggest_categorical("dueling", [False, True]),
         },
         "shaping_coef": trial.suggest_categorical("shaping_coef", [0.0, 1.0, 3.0]),
+        "agent_td_coef": trial.suggest_categorical("agent_td_coef", [0.0, 1.0]),
         "prioritized_replay": trial.suggest_categorical("prioritized_replay", [False, True]),
     }
     if with_env_options:
@@ -123,12 +125,13 @@ HAND_TUNED = {
     "mixer": "qmix",
     "dueling": False,
     "shaping_coef": 0.0,
+    "agent_td_coef": 0.0,
     "prioritized_replay": False,
     "time_feature": False,
 }
 #: Values of the parameters the search space gained later, as studies made before them ran (their reports
 #: rebuild a trial's configuration with them).
-ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False}
+ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False, "agent_td_coef": 0.0}
 #: The same with the finite-horizon reading of the task (time feature, undiscounted, one update per episode).
 TIME_AWARE = {**HAND_TUNED, "updates_per_episode": 1.0, "gamma": 1.0, "time_feature": True}
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from uav_urllc import ACTION_VECTORS, UAVURLLCConfig, UAVURLLCCore
-from uav_urllc.core import initial_positions, team_reward
+from uav_urllc.core import agent_rewards, initial_positions, team_reward
 
 
 def test_actions_are_unit_compass_moves():
@@ -40,9 +40,23 @@ def test_reward_example_of_the_spec():
     np.fill_diagonal(d_pairs[0], 0.0)
     # 3 UAVs in range (1 each), one approaching (0.05), one colliding pair (2 x -0.5)
     assert team_reward(cfg, d_target, d_prev, d_pairs)[0] == pytest.approx(2.05)
+    # per UAV: the colliding pair shares its penalty; the approaching UAV alone earns 0.05
+    np.testing.assert_allclose(agent_rewards(cfg, d_target, d_prev, d_pairs), [[0.5, 0.5, 1.0, 0.05]])
     # Moving away outside range gives -0.01; a non-colliding team has no penalty.
     d_pairs[0, 0, 1] = d_pairs[0, 1, 0] = 3000.0
     assert team_reward(cfg, d_target, d_prev + [[0, 0, 0, -200]], d_pairs)[0] == pytest.approx(3 - 0.01)
+
+
+def test_the_uavs_parts_of_the_reward_sum_to_the_team_reward():
+    cfg = UAVURLLCConfig()
+    core = UAVURLLCCore(cfg, num_envs=16)
+    core.seed(3)
+    core.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(cfg.episode_length):
+        reward, _, metrics = core.step(rng.integers(0, 8, (16, cfg.n_uavs)))
+        assert metrics["agent_rewards"].shape == (16, cfg.n_uavs)
+        np.testing.assert_allclose(metrics["agent_rewards"].sum(-1), reward, rtol=1e-6)
 
 
 def test_corner_uav_flying_straight_enters_range_at_step_14():

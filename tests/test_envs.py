@@ -75,8 +75,9 @@ def test_step_info_carries_urllc_metrics():
     env = gym.make("UAVURLLC-v0", target_motion="static")
     env.reset(seed=0)
     for _ in range(20):
-        _, _, _, truncated, info = env.step(np.array([4, 5, 6, 7]))
-    assert set(info) == set(METRIC_KEYS)
+        _, reward, _, truncated, info = env.step(np.array([4, 5, 6, 7]))
+    assert set(info) == {*METRIC_KEYS, "agent_rewards"}
+    assert info["agent_rewards"].shape == (4,) and info["agent_rewards"].sum() == pytest.approx(reward, abs=1e-5)
     assert isinstance(info["serving_uav"], int) and isinstance(info["latency_ok"], bool)
     # After 20 straight steps every UAV is on the centre area, well inside URLLC range.
     assert info["n_in_range"] == 4 and info["latency_ok"] and info["reliability_ok"]
@@ -161,7 +162,9 @@ def test_batched_vec_env_equals_single_envs_step_for_step(kwargs):
         for i, env in enumerate(singles):
             obs, reward, _, truncated, info = env.step(actions[t, i])
             assert rewards[i] == np.float32(reward) and dones[i] == truncated
-            assert {k: infos[i][k] for k in METRIC_KEYS} == info
+            assert {k: infos[i][k] for k in METRIC_KEYS} == {k: info[k] for k in METRIC_KEYS}
+            np.testing.assert_array_equal(infos[i]["agent_rewards"], info["agent_rewards"])
+            assert info["agent_rewards"].sum() == pytest.approx(reward, abs=1e-5)
             if truncated:
                 assert infos[i]["TimeLimit.truncated"]
                 for key in obs:
@@ -196,7 +199,8 @@ def test_gymnasium_make_vec_vector_entry_point():
         obs, rewards, terminated, truncated, infos = venv.step(venv.action_space.sample())
         assert infos["latency_s"].shape == (4,) and not terminated.any()
     assert truncated.all() and infos["_final_obs"].all()
-    assert set(infos["final_info"][0]) == set(METRIC_KEYS)
+    assert set(infos["final_info"][0]) == {*METRIC_KEYS, "agent_rewards"}
+    np.testing.assert_allclose(infos["agent_rewards"].sum(-1), rewards, rtol=1e-6)
     assert infos["final_obs"][1]["own"].shape == (4, 10)
     assert np.all(obs["own"][:, :, 0:2] == obs["own"][:, :, 5:7])  # auto-reset: a fresh episode
 
@@ -248,7 +252,9 @@ def test_pettingzoo_faces_agree_with_the_joint_env():
     actions = {agent: i for i, agent in enumerate(env.agents)}
     _, rewards, _, _, infos = env.step(actions)
     _, reward, _, _, info = joint.step(np.arange(4))
-    assert all(r == reward for r in rewards.values()) and infos["uav_1"] == info
+    assert all(r == reward for r in rewards.values())
+    assert {key: infos["uav_1"][key] for key in METRIC_KEYS} == {key: info[key] for key in METRIC_KEYS}
+    assert [infos[agent]["agent_reward"] for agent in env.possible_agents] == info["agent_rewards"].tolist()
     with pytest.raises(ValueError, match="missing for agents"):
         env.step({"uav_0": 0})
     with pytest.raises(ValueError, match="unknown agent"):

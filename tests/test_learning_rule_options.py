@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
@@ -86,6 +87,28 @@ def test_the_distance_potential_of_the_task():
     np.testing.assert_allclose(DistancePotential(raw)(raw_core.joint_observation()), expected, rtol=1e-5)
 
 
+def test_the_separation_term_of_the_potential():
+    config = UAVURLLCConfig(shaping_separation=2.0)
+    core = UAVURLLCCore(config, 2)
+    core.seed(0)
+    core.reset()
+    core.positions[:] = [[[0, 0], [300, 400], [3000, 3000], [3600, 3000]]]  # pairs 500 m and 600 m apart
+    core._update_observation(np.arange(2), first=True)
+    obs = core.joint_observation()
+    clearance = config.collision_distance + config.uav_step
+    distance = np.linalg.norm(core.positions - core.target[:, None, :], axis=-1)
+    plain = -np.maximum(distance - config.urllc_range, 0) / config.grid_size
+    inside = np.array([clearance - 500, clearance - 500, clearance - 600, clearance - 600])  # each UAV sees its partner
+    assert clearance > 600
+    np.testing.assert_allclose(DistancePotential(UAVURLLCConfig()).per_agent(obs), plain, rtol=1e-5)
+    expected = plain - 2.0 * inside / config.grid_size
+    np.testing.assert_allclose(DistancePotential(config).per_agent(obs), expected, rtol=1e-5, atol=1e-6)
+    tensors = {key: th.as_tensor(value) for key, value in obs.items()}
+    np.testing.assert_allclose(DistancePotential(config)(tensors).numpy(), expected.sum(-1), rtol=1e-5)
+    with pytest.raises(ValueError, match="shaping_separation must be a finite number >= 0, got -1"):
+        UAVURLLCConfig(shaping_separation=-1)
+
+
 # ---------------------------------------------------------------- prioritised replay
 def _buffer(n_episodes=4, alpha=1.0):
     observation = spaces.Dict({"own": spaces.Box(0, 1, (2, 1)), "state": spaces.Box(0, 1, (1,))})
@@ -163,3 +186,79 @@ def test_advantage_learning_counts_only_available_actions():
     th.testing.assert_close(gap, th.zeros_like(gap))
     with pytest.raises(ValueError, match=r"advantage_coef must be in \[0, 1\), got 1.0"):
         GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), advantage_coef=1.0)
+
+
+# ---------------------------------------------------------------- per-agent TD loss
+class PerAgentFeature:
+    """A potential with per-agent terms: each agent's first own feature."""
+
+    def __call__(self, observation):
+        return self.per_agent(observation).sum(-1)
+
+    @staticmethod
+    def per_agent(observation):
+        return observation["own"][..., 0]
+
+
+def test_the_replay_stores_each_agents_reward_from_the_env():
+    model = _collected(0.0, agent_td_coef=1.0)
+    buffer = model.replay_buffer
+    assert buffer.agent_rewards is not None and buffer.n_episodes >= 4
+    stored = slice(0, buffer.n_episodes)
+    np.testing.assert_allclose(buffer.agent_rewards[stored].sum(-1), buffer.rewards[stored], atol=1e-5)
+    assert np.abs(buffer.agent_rewards[stored]).sum() > 0
+    assert _collected(0.0).replay_buffer.agent_rewards is None  # stored only when trained on
+
+
+def test_per_agent_shaping_adds_gamma_phi_n_next_minus_phi_n():
+    c, model = 0.7, _collected(0.7, potential=PerAgentFeature(), gamma=0.9, agent_td_coef=1.0)
+    batch = model.replay_buffer.sample(4)
+    phi = batch.observations["own"][..., 0]  # (B, T+1, N)
+    expected = batch.agent_rewards + c * (0.9 * (1 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
+    th.testing.assert_close(model._training_rewards(batch, per_agent=True), expected)
+    model.shaping_potential = first_feature  # no per-agent terms
+    with pytest.raises(ValueError, match="needs a potential with a per_agent"):
+        model._training_rewards(batch, per_agent=True)
+
+
+@pytest.mark.parametrize("mixer", ["qmix", "vdn"])
+def test_the_per_agent_td_loss_adds_beta_times_each_agents_squared_error(mixer):
+    beta, model = 0.5, _collected(0.0, agent_td_coef=0.5, mixer=mixer, td_lambda=0.6, gamma=0.95)
+    batch = model.replay_buffer.sample(4)
+    loss = model._td_loss(batch)[0]
+    model.agent_td_coef = 0.0
+    team_loss = model._td_loss(batch)[0]
+    with th.no_grad():
+        q = model.q_net.unroll(batch.observations, batch.actions)
+        q_taken = q[:, :-1].gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
+        target_q = model.q_net_target.unroll(batch.observations, batch.actions)[:, 1:]
+        next_q = target_q.gather(-1, q[:, 1:].argmax(-1, keepdim=True)).squeeze(-1)  # double Q
+        # TD(lambda) per agent, by the recursion y_t = r_t + gamma [(1 - lambda) V'_{t+1} + lambda y_{t+1}]
+        targets, running = th.zeros_like(next_q), next_q[:, -1]
+        for t in reversed(range(next_q.shape[1])):
+            continues = batch.mask[:, t + 1] if t + 1 < next_q.shape[1] else th.zeros_like(batch.mask[:, t])
+            blend = next_q[:, t] + 0.6 * continues * (running - next_q[:, t])
+            running = batch.agent_rewards[:, t] + 0.95 * (1 - batch.terminated[:, t]) * blend
+            targets[:, t] = running
+        error = (q_taken - targets) * batch.mask
+        expected = team_loss + beta * (error**2).sum() / batch.mask.sum()  # summed over agents
+    th.testing.assert_close(loss.detach(), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_the_per_agent_td_loss_needs_agent_rewards():
+    with pytest.raises(ValueError, match=r"agent_td_coef must be >= 0, got -0\.1"):
+        GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), agent_td_coef=-0.1)
+
+    class NoAgentRewards(VecEnvWrapper):
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            for info in infos:
+                info.pop("agent_rewards")
+            return obs, rewards, dones, infos
+
+    model = GAXNetQMIX("RNNPolicy", NoAgentRewards(make_uav_vec_env(2, seed=0)), agent_td_coef=1.0, **TINY)
+    with pytest.raises(ValueError, match=r"needs each agent's part of the reward .* envs \[0, 1\] have none"):
+        model.learn(40)

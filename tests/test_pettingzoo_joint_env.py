@@ -234,6 +234,21 @@ def test_team_reward():
         env.step(np.zeros(3, int))
 
 
+@pytest.mark.parametrize(("mode", "reward", "parts"), [("sum", 6.0, [1, 2, 3]), ("mean", 2.0, [1 / 3, 2 / 3, 1])])
+def test_the_info_gives_each_agents_part_of_the_reward(mode, reward, parts):
+    scripted = ScriptedEnv()
+    scripted.rewards = np.array([1.0, 2.0, 3.0])
+    env = PettingZooJointEnv(scripted, reward=mode)
+    env.reset()
+    _, given, _, _, info = env.step(np.zeros(3, int))
+    assert given == pytest.approx(reward)
+    np.testing.assert_allclose(info["agent_rewards"], parts, rtol=1e-6)
+    scripted.rewards = np.full(3, 0.6)
+    env = PettingZooJointEnv(scripted, reward="team")
+    env.reset()
+    np.testing.assert_allclose(env.step(np.zeros(3, int))[4]["agent_rewards"], [0.2, 0.2, 0.2], rtol=1e-6)
+
+
 def test_bad_reward_is_rejected():
     with pytest.raises(ValueError, match=r"reward must be one of \('sum', 'mean', 'team'\), got 'max'"):
         PettingZooJointEnv(ScriptedEnv(), reward="max")

@@ -188,7 +188,7 @@ def test_gymnasium_vector_env_final_obs():
             assert envs.single_observation_space.contains(final)
             np.testing.assert_array_equal(final["own"][:, KIN], 0.0)
             assert final["state"][-1] == 0.0
-            assert set(infos["final_info"][i]) == set(uav_urllc.METRIC_KEYS)
+            assert set(infos["final_info"][i]) == {*uav_urllc.METRIC_KEYS, "agent_rewards"}
         np.testing.assert_array_equal(obs["own"][..., KIN], 1.0)  # SAME_STEP autoreset
 
 
@@ -272,6 +272,7 @@ def test_rewards_positions_infos_and_other_features_are_invariant(config):
         for a, b in zip(info_plain, info_timed, strict=True):
             terminal_a, terminal_b = a.pop("terminal_observation", None), b.pop("terminal_observation", None)
             assert a.pop("TimeLimit.truncated", False) == bool(done_plain.any()) and "TimeLimit.truncated" not in b
+            np.testing.assert_array_equal(a.pop("agent_rewards"), b.pop("agent_rewards"))
             assert a == b
             if terminal_a is not None:
                 same_except_time(terminal_a, terminal_b)

@@ -28,6 +28,8 @@ def test_wrapper_on_the_uav_pettingzoo_face():
     _, reward, terminated, truncated, info = env.step(action)
     _, ref_rewards, _, _, ref_infos = reference.step({agent: int(a) for agent, a in zip(reference.possible_agents, action)})
     assert reward == ref_rewards["uav_0"] and not terminated and not truncated
+    shares = info.pop("agent_rewards")  # the mean of equal team rewards: a quarter each
+    np.testing.assert_allclose(shares, [reward / 4] * 4, rtol=1e-6)
     assert info == {**ref_infos["uav_0"], "agents": ref_infos}  # every agent's info, the first agent's at top level
 
 

@@ -1,8 +1,9 @@
-# gaxnet_qmix: TUNED on seeds 0, 1, 2 by the Optuna study 'gaxnet' (trial 1; 2000 episodes per seed and trial), reported
-# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner gaxnet --report.
-# Trial 1 was the study's best when the held-out runs (seeds 10 to 14: 24.4 [23.6, 24.7]) started; the
-# study's later trial 4 scored 21.43 against 21.34 on the tuning seeds and is not benchmarked
-# (docs/results/tuning/gaxnet/zoo.yml holds it).
+# gaxnet_qmix: TUNED on seeds 0, 1, 2, reported on held-out seeds. The Optuna study 'gaxnet' of docs/results/tuning/v2
+# (trial 13; 2000 episodes per seed and trial; python -m sb3_gaxnet.tune --learner gaxnet --report wrote
+# docs/results/tuning/v2/gaxnet/zoo.yml), plus a separation term in the shaping potential (env_kwargs
+# shaping_separation: 5.0), chosen by 5 000-episode runs on the tuning seeds (docs/results/probes/README.md):
+# trial 13 alone 25.7, 26.1, 25.1; with the separation term 26.4, 27.1 and seed 2 below; the previous
+# recommendation (v1 trial 1: QMIX mixer, TD(0.8), no shaping; held-out 24.4 [23.6, 24.7]) 23.4, 25.7, 24.7.
 UAVURLLC-v0:
   n_timesteps: 100000.0
   policy: GAXNetPolicy
@@ -13,19 +14,21 @@ UAVURLLC-v0:
   - 1
   - episode
   max_grad_norm: 10
-  mixer: qmix
+  mixer: vdn
   gradient_steps: 8
   gamma: 1.0
-  td_lambda: 0.8
+  td_lambda: 0.0
   tau: 1.0
-  target_update_interval: 50
-  learning_rate: 0.002
-  batch_size: 64
+  target_update_interval: 200
+  learning_rate: 0.0024904137840501403
+  batch_size: 128
   exploration_initial_eps: 0.3
   exploration_final_eps: 0.05
-  exploration_fraction: 0.2
-  shaping_coef: 0.0
+  exploration_fraction: 0.4
+  shaping_coef: 3.0
   prioritized_replay: false
   env_kwargs:
     time_feature: true
-  policy_kwargs: dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=False)
+    shaping_separation: 5.0
+  policy_kwargs: dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=True,
+    dueling=False)

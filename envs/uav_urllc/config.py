@@ -115,6 +115,9 @@ class UAVURLLCConfig:
         end with the remaining fraction of the episode (T - t) / T, and the last slot is a
         termination instead of a truncation (``docs/task.rst``, section Time feature). Rewards,
         dynamics and random streams do not change.
+    :param shaping_separation: weight w of the separation term of the task's shaping potential
+        (:class:`uav_urllc.shaping.DistancePotential`; beyond the paper): a hint offered to learners
+        that shape their training reward, never part of the reward, the observations or the dynamics
     """
 
     n_uavs: int = 4
@@ -149,6 +152,7 @@ class UAVURLLCConfig:
     reward_otherwise: float = -0.01
     collision_penalty: float = -0.5
     time_feature: bool = False
+    shaping_separation: float = 0.0
 
     def __post_init__(self) -> None:
         self._convert_numpy_scalars()
@@ -204,6 +208,9 @@ class UAVURLLCConfig:
         require(is_real(self.target_error_rate) and 0 < self.target_error_rate < 1, "target_error_rate", "in (0, 1)")
         require(isinstance(self.normalize_obs, bool), "normalize_obs", "a bool")
         require(isinstance(self.time_feature, bool), "time_feature", "a bool")
+        require(
+            is_real(self.shaping_separation) and self.shaping_separation >= 0, "shaping_separation", "a finite number >= 0"
+        )
         require(self.init in INITS, "init", f"one of {INITS}")
         require(self.target_motion in TARGET_MOTIONS, "target_motion", f"one of {TARGET_MOTIONS}")
         require(

@@ -140,27 +140,35 @@ def placement_lattice(config: UAVURLLCConfig, limit: int = 4 * MAX_UAVS) -> np.n
     return np.clip(np.concatenate(points), 0.0, config.grid_size)
 
 
-def team_reward(
+def agent_rewards(
     config: UAVURLLCConfig, d_target: np.ndarray, d_prev: np.ndarray, d_pairs: np.ndarray, urllc_range: float | None = None
 ) -> np.ndarray:
-    """The paper's team reward r_t (``docs/task.rst``, section Reward), batched.
+    """Each UAV's part of the paper's team reward r_t (``docs/task.rst``, section Reward), batched.
 
-    r_t = sum_n r^{n,c}_t + sum_n sum_{m != n} r^{i,n,m}_t, where r^{n,c} is ``reward_in_range`` when
-    d^{n,c}_t < d_c, ``reward_approach`` when d_c <= d^{n,c}_t < d^{n,c}_{t-1} and ``reward_otherwise``
-    else, and r^{i,n,m} is ``collision_penalty`` for every ordered pair closer than d_i.
+    UAV n earns r^{n,c}_t + sum_{m != n} r^{i,n,m}_t: ``reward_in_range`` when d^{n,c}_t < d_c,
+    ``reward_approach`` when d_c <= d^{n,c}_t < d^{n,c}_{t-1} and ``reward_otherwise`` else, plus
+    ``collision_penalty`` for every other UAV closer than d_i. The team reward is their sum.
 
     :param d_target: distances to the target at t, ``(B, N)``
     :param d_prev: the same at t - 1, ``(B, N)``
     :param d_pairs: inter-UAV distances at t, ``(B, N, N)``
     :param urllc_range: d_c (default: ``config.urllc_range``)
-    :return: ``(B,)``
+    :return: ``(B, N)``
     """
     d_c = config.urllc_range if urllc_range is None else urllc_range
     approach = np.where(d_target < d_prev, config.reward_approach, config.reward_otherwise)
-    r_target = np.where(d_target < d_c, config.reward_in_range, approach).sum(axis=-1)
+    r_target = np.where(d_target < d_c, config.reward_in_range, approach)
     n = d_pairs.shape[-1]
-    ordered_collisions = ((d_pairs < config.collision_distance) & ~np.eye(n, dtype=bool)).sum(axis=(-2, -1))
-    return r_target + config.collision_penalty * ordered_collisions
+    collisions = ((d_pairs < config.collision_distance) & ~np.eye(n, dtype=bool)).sum(axis=-1)
+    return r_target + config.collision_penalty * collisions
+
+
+def team_reward(
+    config: UAVURLLCConfig, d_target: np.ndarray, d_prev: np.ndarray, d_pairs: np.ndarray, urllc_range: float | None = None
+) -> np.ndarray:
+    """The paper's team reward r_t = sum_n r^{n,c}_t + sum_n sum_{m != n} r^{i,n,m}_t, ``(B,)``: the sum
+    of :func:`agent_rewards` (same arguments)."""
+    return agent_rewards(config, d_target, d_prev, d_pairs, urllc_range).sum(axis=-1)
 
 
 class UAVURLLCCore:
@@ -337,6 +345,7 @@ class UAVURLLCCore:
         :return: team reward ``(B,)``, done ``(B,)`` (the episode has played its ``episode_length``
             slots: a truncation, or a termination with ``time_feature``; :meth:`episode_ends` tells
             which), and the per-slot URLLC metrics (:data:`METRIC_KEYS`, each an array of shape ``(B,)``)
+            with ``"agent_rewards"``, each UAV's part of the reward ``(B, N)`` (:func:`agent_rewards`)
         """
         actions = self.validate_actions(actions)
         if self.needs_reset.any():
@@ -358,9 +367,11 @@ class UAVURLLCCore:
         d_target = np.linalg.norm(self.target[:, None, :] - self.positions, axis=-1)  # (B, N)
         d_prev = np.linalg.norm(self.prev_target[:, None, :] - self.prev_positions, axis=-1)
         d_pairs = self._pair_distances(self.positions)
-        reward = team_reward(cfg, d_target, d_prev, d_pairs, self.urllc_range)
+        per_agent = agent_rewards(cfg, d_target, d_prev, d_pairs, self.urllc_range)
+        reward = per_agent.sum(axis=-1)
 
         metrics = self._urllc_metrics(d_target)
+        metrics["agent_rewards"] = per_agent
         metrics["n_in_range"] = (d_target < self.urllc_range).sum(axis=-1)
         metrics["collisions"] = np.triu(d_pairs < cfg.collision_distance, k=1).sum(axis=(1, 2))
         done = self.t >= cfg.episode_length

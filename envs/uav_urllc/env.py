@@ -16,8 +16,11 @@ from uav_urllc.rendering import render_frame
 
 
 def metrics_info(metrics: dict[str, np.ndarray], index: int) -> dict[str, Any]:
-    """The ``info`` dict of environment ``index`` of a batch: the per-slot URLLC metrics as Python scalars."""
-    return {key: metrics[key][index].item() for key in METRIC_KEYS}
+    """The ``info`` dict of environment ``index`` of a batch: the per-slot URLLC metrics as Python scalars,
+    and ``"agent_rewards"``, each UAV's part of the team reward ``(N,)`` (they sum to it)."""
+    info: dict[str, Any] = {key: metrics[key][index].item() for key in METRIC_KEYS}
+    info["agent_rewards"] = metrics["agent_rewards"][index].astype(np.float32)
+    return info
 
 
 class _CoreEnv(LearnerHooks, gym.Env):

@@ -13,22 +13,39 @@ from uav_urllc.config import UAVURLLCConfig
 
 #: Index of d^{n,c}, the distance to the user at t, among a UAV's own features.
 DISTANCE_FEATURE = 4
+#: Index of d^{n,m}, the distance to another UAV (0 when unseen), among a pair's features.
+PAIR_DISTANCE_FEATURE = 2
 
 
 class DistancePotential:
-    """Phi(s) = -sum_n max(d_n - d_c, 0) / L: how far, in grid sides, the UAVs are from the URLLC range.
+    """Phi(s) = -sum_n max(d_n - d_c, 0) / L: how far, in grid sides, the UAVs are from the URLLC range;
+    with the config's ``shaping_separation`` w > 0 also - w sum_n sum_m e^{n,m} max(d_s - d^{n,m}, 0) / L,
+    how far the UAVs that see each other are inside the clearance d_s = d_i + one step (the greedy
+    chase's), so that closing in on a neighbour costs at once and opening up pays.
 
-    Works on a batch of joint observations of torch tensors or numpy arrays (``own (..., N, D_own)``),
-    and returns ``(...)``; it reads only the agents' own features, so a padding row of zeros gives 0.
+    Works on a batch of joint observations of torch tensors or numpy arrays (``own (..., N, D_own)``,
+    ``others (..., N, N - 1, 3)``, ``observable (..., N, N - 1)``), and returns ``(...)``; it reads only
+    each agent's own observation, so a padding row of zeros gives 0.
 
-    :param config: the task (for d_c, L and whether observations are normalised)
+    :param config: the task (for d_c, d_i, the step, L, w and whether observations are normalised)
     """
 
     def __init__(self, config: UAVURLLCConfig) -> None:
         unit = config.grid_size if config.normalize_obs else 1.0  # metres per observation unit
         self.threshold = config.urllc_range / unit
+        self.clearance = (config.collision_distance + config.uav_step) / unit
         self.scale = unit / config.grid_size
+        self.separation = config.shaping_separation
 
     def __call__(self, observation: dict[str, Any]) -> Any:
+        return self.per_agent(observation).sum(-1)
+
+    def per_agent(self, observation: dict[str, Any]) -> Any:
+        """Each UAV's term, ``(..., N)`` (Phi is their sum)."""
         distance = observation["own"][..., DISTANCE_FEATURE]
-        return -((distance - self.threshold).clip(min=0) * self.scale).sum(-1)
+        phi = -(distance - self.threshold).clip(min=0) * self.scale
+        if self.separation > 0.0:
+            pair_distance = observation["others"][..., PAIR_DISTANCE_FEATURE]
+            inside = (self.clearance - pair_distance).clip(min=0) * observation["observable"]
+            phi = phi - self.separation * inside.sum(-1) * self.scale
+        return phi

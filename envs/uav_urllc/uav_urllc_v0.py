@@ -48,7 +48,9 @@ it once, and the end of the episode is a termination (every agent terminated, no
 
 **Infos**: every agent's info holds the slot's URLLC metrics of the served user: ``latency_s``
 (``inf`` when infeasible), ``log10_error_rate``, ``error_rate``, ``serving_uav``, ``n_in_range``,
-``collisions``, ``latency_ok``, ``reliability_ok``.
+``collisions``, ``latency_ok``, ``reliability_ok``; and ``agent_reward``, the agent's own part of the
+team reward (its in-range, approach or otherwise term, and its share of the collision penalty: the
+parts of all agents sum to the team reward).
 
 Arguments
 ---------
@@ -141,7 +143,8 @@ class UAVURLLCParallelEnv(ParallelEnv):
         rewards = {agent: float(reward[0]) for agent in self.agents}
         terminations = dict.fromkeys(self.agents, bool(terminated[0]))
         truncations = dict.fromkeys(self.agents, bool(truncated[0]))
-        infos = {agent: dict(info) for agent in self.agents}
+        own_rewards = info.pop("agent_rewards")
+        infos = {agent: {**info, "agent_reward": float(r)} for agent, r in zip(self.agents, own_rewards)}
         if done[0]:
             self.agents = []
         return observations, rewards, terminations, truncations, infos

@@ -164,6 +164,7 @@ class UAVURLLCVectorEnv(gym.vector.VectorEnv):
         terminated, truncated = self.core.episode_ends(done)
         infos: dict[str, Any] = {key: metrics[key] for key in METRIC_KEYS}
         infos.update({f"_{key}": np.ones(self.num_envs, dtype=bool) for key in METRIC_KEYS})
+        infos.update(agent_rewards=metrics["agent_rewards"], _agent_rewards=np.ones(self.num_envs, dtype=bool))
         if done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_info = np.full(self.num_envs, None, dtype=object)

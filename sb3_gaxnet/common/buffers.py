@@ -20,7 +20,8 @@ class EpisodeBatch(NamedTuple):
 
     ``observations[key]``: ``(B, T + 1, ...)``, row t the observation before step t, row T' the
     final observation of an episode of length T'; ``actions (B, T, N)``; ``rewards``, ``terminated``
-    and ``mask`` (1 on real steps, 0 on padding): ``(B, T, 1)``.
+    and ``mask`` (1 on real steps, 0 on padding): ``(B, T, 1)``; ``agent_rewards`` ``(B, T, N)``, each
+    agent's part of the reward, where the buffer stores them.
     """
 
     observations: dict[str, th.Tensor]
@@ -30,6 +31,7 @@ class EpisodeBatch(NamedTuple):
     mask: th.Tensor
     indices: np.ndarray | None = None  #: the episodes' slots in the buffer
     weights: th.Tensor | None = None  #: ``(B, 1, 1)`` importance-sampling weights (prioritised replay only)
+    agent_rewards: th.Tensor | None = None  #: ``(B, T, N)`` (buffers with ``agent_rewards=True`` only)
 
 
 class EpisodeReplayBuffer:
@@ -48,6 +50,7 @@ class EpisodeReplayBuffer:
         :class:`~sb3_gaxnet.PettingZooJointEnv` with ``share_observations=True``): they are not
         stored but rebuilt from ``own`` when a batch is sampled, so that each agent's observation
         is stored once, not N times; every step is checked to match
+    :param agent_rewards: also store each agent's part of the reward (:meth:`add`'s ``agent_rewards``)
     """
 
     def __init__(
@@ -59,6 +62,7 @@ class EpisodeReplayBuffer:
         n_envs: int = 1,
         device: th.device | str = "cpu",
         own_views: tuple[str, ...] = (),
+        agent_rewards: bool = False,
     ) -> None:
         unknown = sorted(set(own_views) - set(OWN_VIEWS))
         if unknown:
@@ -80,6 +84,7 @@ class EpisodeReplayBuffer:
         self.actions = np.zeros((buffer_size, steps, self.n_agents), np.int64)
         self.rewards = np.zeros((buffer_size, steps), np.float32)
         self.terminated = np.zeros((buffer_size, steps), np.float32)
+        self.agent_rewards = np.zeros((buffer_size, steps, self.n_agents), np.float32) if agent_rewards else None
         self.lengths = np.zeros(buffer_size, np.int64)
         self.pos, self.full = 0, False
         # Episodes in progress, one per environment.
@@ -87,15 +92,26 @@ class EpisodeReplayBuffer:
         self._actions = np.zeros((n_envs, steps, self.n_agents), np.int64)
         self._rewards = np.zeros((n_envs, steps), np.float32)
         self._terminated = np.zeros((n_envs, steps), np.float32)
+        self._agent_rewards = np.zeros((n_envs, steps, self.n_agents), np.float32) if agent_rewards else None
         self._t = np.zeros(n_envs, np.int64)
 
     def fits(
-        self, observation_space: spaces.Dict, action_space: spaces.MultiDiscrete, own_views: tuple[str, ...] = ()
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.MultiDiscrete,
+        own_views: tuple[str, ...] = (),
+        agent_rewards: bool = False,
     ) -> bool:
-        """Whether this buffer stores episodes of an env with these spaces and views (same shapes, same number of agents)."""
+        """Whether this buffer stores episodes of an env with these spaces and views (same shapes, same number of
+        agents), with each agent's reward where ``agent_rewards``."""
         shapes = {key: space.shape for key, space in observation_space.spaces.items()}
         views = tuple(key for key in OWN_VIEWS if key in own_views)
-        return shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents and views == self.own_views
+        same = shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents and views == self.own_views
+        return same and (self.agent_rewards is not None or not agent_rewards)
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, also a buffer saved before it could store agent rewards."""
+        self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, **state})
 
     def _check_views(self, obs: dict[str, np.ndarray]) -> None:
         """Raise if an observation declared a view of ``own`` is not one (the env's ``own_views`` is wrong)."""
@@ -130,6 +146,7 @@ class EpisodeReplayBuffer:
         rewards: np.ndarray,
         terminated: np.ndarray,
         dones: np.ndarray,
+        agent_rewards: np.ndarray | None = None,
     ) -> None:
         """Record one step of every environment.
 
@@ -139,6 +156,7 @@ class EpisodeReplayBuffer:
         :param rewards: ``(n_envs,)``
         :param terminated: true termination (not a time limit), ``(n_envs,)``
         :param dones: the episode ended (terminated or truncated), ``(n_envs,)``
+        :param agent_rewards: each agent's part of the reward, ``(n_envs, N)``: needed by a buffer that stores them
         """
         envs, t = np.arange(self.n_envs), self._t
         if np.any(t >= self.max_episode_steps):
@@ -152,6 +170,13 @@ class EpisodeReplayBuffer:
         self._actions[envs, t] = actions
         self._rewards[envs, t] = rewards
         self._terminated[envs, t] = terminated
+        if self._agent_rewards is not None:
+            if agent_rewards is None or np.shape(agent_rewards) != (self.n_envs, self.n_agents):
+                given = None if agent_rewards is None else np.shape(agent_rewards)
+                raise ValueError(
+                    f"this buffer stores agent rewards: add() needs them, shape {(self.n_envs, self.n_agents)}, got {given}"
+                )
+            self._agent_rewards[envs, t] = agent_rewards
         self._t += 1
         done = np.flatnonzero(dones)
         if done.size:
@@ -171,6 +196,8 @@ class EpisodeReplayBuffer:
         self.actions[slots] = self._actions[envs] * keep[..., None].astype(np.int64)
         self.rewards[slots] = self._rewards[envs] * keep
         self.terminated[slots] = self._terminated[envs] * keep
+        if self.agent_rewards is not None:
+            self.agent_rewards[slots] = self._agent_rewards[envs] * keep[..., None]
         self.lengths[slots] = lengths
         self._t[envs] = 0
         self.full = self.full or self.pos + envs.size >= self.buffer_size
@@ -203,6 +230,7 @@ class EpisodeReplayBuffer:
             mask=to_tensor(mask[..., None]),
             indices=index,
             weights=None if weights is None else to_tensor(weights.astype(np.float32).reshape(-1, 1, 1)),
+            agent_rewards=None if self.agent_rewards is None else to_tensor(self.agent_rewards[index, :steps]),
         )
 
 

@@ -87,7 +87,9 @@ class PettingZooJointEnv(gym.Env):
     **Info**: ``{"agents": {agent: that agent's info, ...}, **first agent's info}`` at reset and
     at every step. The first agent's keys stay at top level so that code reading ``info[key]``
     (as this wrapper's infos were the first agent's alone) keeps working; a key ``"agents"`` of
-    the first agent's own info is only in ``info["agents"][first_agent]``.
+    the first agent's own info is only in ``info["agents"][first_agent]``. A step's info also holds
+    ``"agent_rewards"``, ``(N,)``: each agent's part of the scalar reward (they sum to it; see Reward),
+    which ``GAXNetQMIX(agent_td_coef=...)`` learns from.
 
     **Replay**: the attribute ``own_views`` names the observation keys that are copies of ``own``
     (``others`` with ``share_observations=True``, ``state`` for an env without ``state_space``);
@@ -227,20 +229,24 @@ class PettingZooJointEnv(gym.Env):
             joint["action_mask"] = np.stack([obs["action_mask"] for obs in raw]).astype(np.float32)
         return joint
 
-    def _info(self, infos: dict[str, Any]) -> dict[str, Any]:
+    def _info(self, infos: dict[str, Any], agent_rewards: np.ndarray | None = None) -> dict[str, Any]:
         per_agent = {agent: dict(infos.get(agent, {})) for agent in self.agents}
-        return {**per_agent[self.agents[0]], "agents": per_agent}
+        info = {**per_agent[self.agents[0]], "agents": per_agent}
+        if agent_rewards is not None:
+            info["agent_rewards"] = agent_rewards
+        return info
 
-    def _reward(self, rewards: dict[str, Any]) -> float:
+    def _reward(self, rewards: dict[str, Any]) -> tuple[float, np.ndarray]:
+        """The scalar reward and each agent's part of it, ``(N,)``, which sum to it: its own reward
+        (``"sum"``), a 1/N of it (``"mean"``) or an equal share of the team reward (``"team"``)."""
         values = np.array([float(rewards[agent]) for agent in self.agents])
         if self.reward == "sum":
-            return float(values.sum())
-        if self.reward == "mean":
-            return float(values.mean())
-        if np.any(values != values[0]):
+            return float(values.sum()), values.astype(np.float32)
+        if self.reward == "team" and np.any(values != values[0]):
             given = {agent: float(rewards[agent]) for agent in self.agents}
             raise ValueError(f"reward='team' needs every agent to get the same reward, got {given}; use 'sum' or 'mean'")
-        return float(values[0])
+        reward = float(values.mean()) if self.reward == "mean" else float(values[0])
+        return reward, (values / len(values)).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -257,10 +263,10 @@ class PettingZooJointEnv(gym.Env):
         done = [terminations[agent] or truncations[agent] for agent in self.agents]
         if any(done) and not all(done):
             raise NotImplementedError("agents that leave before the episode ends are not supported by PettingZooJointEnv")
-        reward = self._reward(rewards)
+        reward, agent_rewards = self._reward(rewards)
         terminated = all(terminations[agent] for agent in self.agents)
         truncated = all(done) and not terminated
-        return self._joint(observations), reward, terminated, truncated, self._info(infos)
+        return self._joint(observations), reward, terminated, truncated, self._info(infos, agent_rewards)
 
     def render(self):
         return self.env.render()

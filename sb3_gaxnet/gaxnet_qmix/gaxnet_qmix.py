@@ -111,6 +111,12 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         Gap"): the targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the
         greedy joint action minus that of the action taken, so that a worse action's value falls
         below the best one's; 0 (default, the paper's) leaves the targets alone
+    :param agent_td_coef: beta of an auxiliary per-agent TD loss (beyond the paper): each agent's utility Q_n
+        is also fitted to its own part of the reward, r^n + gamma Q'_n(s', a'_n), with weight beta per agent
+        (TD(lambda) and shaping as for the team, shaping with the potential's ``per_agent`` terms), which
+        gives every agent its own credit where the reward is a sum of per-agent parts. Needs an env whose
+        step infos carry ``"agent_rewards"`` (N,) that sum to the reward (the UAV task, PettingZoo envs
+        through ``PettingZooJointEnv``); 0 (default, the paper's) trains on the team TD error only
     :param prioritized_replay: replay episodes by priority (their mean absolute TD error), with
         importance-sampling weights (:class:`~sb3_gaxnet.common.buffers.PrioritizedEpisodeReplayBuffer`)
     :param priority_alpha: alpha of the prioritised replay (0: uniform)
@@ -159,6 +165,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         shaping_coef: float = 0.0,
         shaping_potential: Callable[[dict[str, th.Tensor]], th.Tensor] | None = None,
         advantage_coef: float = 0.0,
+        agent_td_coef: float = 0.0,
         prioritized_replay: bool = False,
         priority_alpha: float = 0.6,
         priority_beta: float = 0.4,
@@ -185,6 +192,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             raise ValueError(f"shaping_coef must be >= 0, got {shaping_coef}")
         if not 0.0 <= advantage_coef < 1.0:
             raise ValueError(f"advantage_coef must be in [0, 1), got {advantage_coef}")
+        if agent_td_coef < 0:
+            raise ValueError(f"agent_td_coef must be >= 0, got {agent_td_coef}")
         if not 0.0 <= priority_beta <= 1.0:
             raise ValueError(f"priority_beta must be in [0, 1], got {priority_beta}")
         if not 0.0 <= td_lambda <= 1.0:
@@ -228,6 +237,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.shaping_coef = shaping_coef
         self.shaping_potential = shaping_potential
         self.advantage_coef = advantage_coef
+        self.agent_td_coef = agent_td_coef
         self.prioritized_replay = prioritized_replay
         self.priority_alpha = priority_alpha
         self.priority_beta = priority_beta
@@ -309,6 +319,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             n_envs=self.n_envs,
             device=self.device,
             own_views=self.own_views,
+            agent_rewards=getattr(self, "agent_td_coef", 0.0) > 0.0,
             **extra,
         )
 
@@ -329,7 +340,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.max_episode_steps = self._infer_max_episode_steps(self.env)  # type: ignore[arg-type]
         self.own_views = tuple(declared_attribute(self.env, "own_views") or ())  # type: ignore[arg-type]
         buffer = self.replay_buffer
-        fits = buffer is not None and buffer.fits(*self._spaces(), self.own_views)
+        fits = buffer is not None and buffer.fits(*self._spaces(), self.own_views, self.agent_td_coef > 0.0)
         if not fits or buffer.max_episode_steps != self.max_episode_steps:
             self.replay_buffer = self._make_replay_buffer()
         self._rnn_state = None
@@ -445,7 +456,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                     next_obs[key][i] = value
             # An episode cut by the time limit is done but not terminated: its last target bootstraps.
             truncated = np.array([info.get("TimeLimit.truncated", False) for info in infos])
-            buffer.add(self._last_obs, next_obs, actions, rewards, dones & ~truncated, dones)  # type: ignore[arg-type]
+            agent_rewards = _agent_rewards(infos) if buffer.agent_rewards is not None else None
+            buffer.add(self._last_obs, next_obs, actions, rewards, dones & ~truncated, dones, agent_rewards)  # type: ignore[arg-type]
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
 
@@ -549,11 +561,23 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             if self.advantage_coef > 0.0:
                 gap = self._action_gap(all_target_q[:, :-1], actions, obs["state"][:, :-1], available, target_mixer)
                 targets = targets - self.advantage_coef * gap
+            if self.agent_td_coef > 0.0:
+                agent_targets = self._td_targets(batch, next_q, self._training_rewards(batch, per_agent=True))
         q_tot = mixer(q_taken, obs["state"][:, :-1])
-        mask = batch.mask.expand_as(q_tot)
-        td_error = (q_tot - targets) * mask
+        loss, td_error = self._squared_td_error(batch, q_tot, targets)
+        if self.agent_td_coef > 0.0:
+            # summed over the agents, as VDN's team error sums theirs (without a mixer the team loss is per agent too)
+            agent_loss, _ = self._squared_td_error(batch, q_taken, agent_targets)
+            loss = loss + self.agent_td_coef * agent_loss * q_taken.shape[-1] / q_tot.shape[-1]
+        return loss, td_error, q_tot, targets
+
+    @staticmethod
+    def _squared_td_error(batch: EpisodeBatch, values: th.Tensor, targets: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The masked mean squared TD error (importance-weighted with prioritised replay) and the masked errors."""
+        mask = batch.mask.expand_as(values)
+        td_error = (values - targets) * mask
         squared = td_error**2 if batch.weights is None else batch.weights * td_error**2
-        return squared.sum() / mask.sum(), td_error, q_tot, targets
+        return squared.sum() / mask.sum(), td_error
 
     @staticmethod
     def _loss_statistics(batch: EpisodeBatch, td_error, q_tot, targets) -> tuple[dict[str, float], np.ndarray]:
@@ -582,14 +606,25 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         target_mixer = self.mixer_net_target if target_mixer is None else target_mixer
         return target_mixer(best, state) - target_mixer(taken, state)
 
-    def _training_rewards(self, batch: EpisodeBatch) -> th.Tensor:
+    def _training_rewards(self, batch: EpisodeBatch, per_agent: bool = False) -> th.Tensor:
         """The rewards the targets use: the env's, plus c (gamma Phi(s') - Phi(s)) with shaping (Phi(s') = 0 after
-        a termination; padding steps are masked out of the loss)."""
+        a termination; padding steps are masked out of the loss). ``per_agent``: each agent's part of the
+        reward, ``(B, T, N)``, shaped with the potential's per-agent terms Phi_n."""
+        rewards = batch.agent_rewards if per_agent else batch.rewards
         if self.shaping_coef == 0.0:
-            return batch.rewards
-        potential = self._potential()(batch.observations).unsqueeze(-1)  # (B, T+1, 1)
-        shaping = self.gamma * (1.0 - batch.terminated) * potential[:, 1:] - potential[:, :-1]
-        return batch.rewards + self.shaping_coef * shaping
+            return rewards
+        potential = self._potential()
+        if per_agent:
+            if not callable(getattr(potential, "per_agent", None)):
+                raise ValueError(
+                    "shaping_coef > 0 with agent_td_coef > 0 needs a potential with a per_agent(observations) method "
+                    f"giving each agent's term Phi_n, (..., N); {potential!r} has none"
+                )
+            phi = potential.per_agent(batch.observations)  # (B, T+1, N)
+        else:
+            phi = potential(batch.observations).unsqueeze(-1)  # (B, T+1, 1)
+        shaping = self.gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1]
+        return rewards + self.shaping_coef * shaping
 
     def _potential(self) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
         if self.shaping_potential is not None:
@@ -662,6 +697,10 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                 f"the replay buffer in {path} holds episodes of {buffer.n_agents} agents with observation shapes "
                 f"{buffer.obs_shapes}; this model has {len(action_space.nvec)} agents and {shapes}"
             )
+        if self.agent_td_coef > 0.0 and buffer.agent_rewards is None:
+            raise ValueError(
+                f"the replay buffer in {path} holds no agent rewards, which agent_td_coef={self.agent_td_coef} trains on"
+            )
         buffer.device = self.device
         buffer.discard_in_progress()
         self.replay_buffer = buffer
@@ -698,6 +737,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> SelfGAXNetQMIX:
         return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
+
+
+def _agent_rewards(infos: list[dict[str, Any]]) -> np.ndarray:
+    """The ``"agent_rewards"`` of every env's step info, ``(n_envs, N)``, or a clear error where they are missing."""
+    missing = [i for i, info in enumerate(infos) if "agent_rewards" not in info]
+    if missing:
+        raise ValueError(
+            f"agent_td_coef > 0 needs each agent's part of the reward in the step infos ('agent_rewards', (N,)); the infos "
+            f"of envs {missing} have none (the UAV task and PettingZooJointEnv give them)"
+        )
+    return np.stack([np.asarray(info["agent_rewards"], dtype=np.float32) for info in infos])
 
 
 def _check_saved_algorithm(path: Any, algorithm: str) -> None:

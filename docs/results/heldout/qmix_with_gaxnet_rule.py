@@ -1,5 +1,6 @@
-"""QMIX with GAXNet's recommended learning rule (zoo_configs/gaxnet_qmix_tuned.yml without its policy) on the held-out seeds:
-the table qmix_with_gaxnet_rule.md. Run from the repository root: python docs/results/heldout/qmix_with_gaxnet_rule.py"""
+"""QMIX with GAXNet's recommended learning rule (zoo_configs/gaxnet_qmix_tuned.yml without its policy, but with its
+parameter sharing) on the held-out seeds: the table qmix_with_gaxnet_rule.md. Run from the repository root:
+python docs/results/heldout/qmix_with_gaxnet_rule.py"""
 
 from pathlib import Path
 
@@ -8,8 +9,10 @@ from sb3_gaxnet.reproduce.runs import RunSpec, run_one
 from sb3_gaxnet.zoo import load_hyperparams
 
 rule = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
-for key in ("policy", "policy_kwargs", "n_timesteps"):
+for key in ("policy", "n_timesteps"):
     rule.pop(key)
+shared = rule.pop("policy_kwargs").get("share_parameters", False)
+rule["policy_kwargs"] = {**load_hyperparams("qmix_tuned", "UAVURLLC-v0")["policy_kwargs"], "share_parameters": shared}
 overrides = tuple(sorted(rule.items()))
 specs = [
     RunSpec("qmix", "paper", seed, 5000, 100, 20, 100, "benchmark_runs_qmix_gaxnet_rule", "tuned", overrides)
