@@ -312,10 +312,9 @@ def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:
 
     observations = {key: th.stack([pad(b.observations[key], steps + 1) for b in batches]) for key in batches[0].observations}
     tensors: dict[str, Any] = {"observations": observations}
-    for field in ("actions", "rewards", "terminated", "mask"):
-        tensors[field] = th.stack([pad(getattr(b, field), steps) for b in batches])
+    for field in ("actions", "rewards", "terminated", "mask", "agent_rewards"):  # per step (agent rewards optional)
+        if getattr(batches[0], field) is not None:
+            tensors[field] = th.stack([pad(getattr(b, field), steps) for b in batches])
     if batches[0].weights is not None:
         tensors["weights"] = th.stack([b.weights for b in batches])
-    if batches[0].agent_rewards is not None:
-        tensors["agent_rewards"] = th.stack([pad(b.agent_rewards, steps) for b in batches])
     return tensors

@@ -308,7 +308,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         )
 
     def _make_replay_buffer(self) -> EpisodeReplayBuffer:
-        prioritized = getattr(self, "prioritized_replay", False)
+        prioritized = self.prioritized_replay
         buffer_class = PrioritizedEpisodeReplayBuffer if prioritized else EpisodeReplayBuffer
         extra = {"alpha": self.priority_alpha} if prioritized else {}
         return buffer_class(
@@ -319,7 +319,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             n_envs=self.n_envs,
             device=self.device,
             own_views=self.own_views,
-            agent_rewards=getattr(self, "agent_td_coef", 0.0) > 0.0,
+            agent_rewards=self.agent_td_coef > 0.0,
             **extra,
         )
 
