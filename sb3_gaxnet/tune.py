@@ -73,6 +73,7 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
     ``agent_td_coef``             0 or 1: the per-agent TD loss on each agent's part of the reward
     ``prioritized_replay``        uniform or prioritised episode replay
     ``time_feature``              the task's time feature, with episode ends as terminations
+    ``shaping_separation``        0 or 5: weight of the separation term of the task's shaping potential
     ============================  =====================================================================
 
     :param n_envs: a fixed number of environments (recorded as a one-choice parameter), or None to search it
@@ -104,7 +105,10 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
         "prioritized_replay": trial.suggest_categorical("prioritized_replay", [False, True]),
     }
     if with_env_options:
-        params["env_kwargs"] = {"time_feature": trial.suggest_categorical("time_feature", [False, True])}
+        params["env_kwargs"] = {
+            "time_feature": trial.suggest_categorical("time_feature", [False, True]),
+            "shaping_separation": trial.suggest_categorical("shaping_separation", [0.0, 5.0]),
+        }
     return params
 
 
@@ -128,10 +132,11 @@ HAND_TUNED = {
     "agent_td_coef": 0.0,
     "prioritized_replay": False,
     "time_feature": False,
+    "shaping_separation": 0.0,
 }
 #: Values of the parameters the search space gained later, as studies made before them ran (their reports
 #: rebuild a trial's configuration with them).
-ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False, "agent_td_coef": 0.0}
+ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False, "agent_td_coef": 0.0, "shaping_separation": 0.0}
 #: The same with the finite-horizon reading of the task (time feature, undiscounted, one update per episode).
 TIME_AWARE = {**HAND_TUNED, "updates_per_episode": 1.0, "gamma": 1.0, "time_feature": True}
 

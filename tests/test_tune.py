@@ -44,8 +44,10 @@ def test_two_workers_share_one_study_without_losing_or_duplicating_a_trial(tmp_p
 def test_the_search_space_gives_constructor_arguments():
     params = tune.sample_hyperparams(optuna.trial.FixedTrial({**tune.HAND_TUNED, "lr_decay": True}))
     assert params["gradient_steps"] == 4 and params["n_envs"] == 8 and params["learning_rate"] == "lin_0.002"
-    assert params["env_kwargs"] == {"time_feature": False} and params["tau"] == 1.0
+    assert params["env_kwargs"] == {"time_feature": False, "shaping_separation": 0.0} and params["tau"] == 1.0
     assert tune.sample_hyperparams(optuna.trial.FixedTrial(tune.TIME_AWARE))["gamma"] == 1.0
+    separated = tune.sample_hyperparams(optuna.trial.FixedTrial({**tune.HAND_TUNED, "shaping_separation": 5.0}))
+    assert separated["env_kwargs"]["shaping_separation"] == 5.0
 
 
 @pytest.mark.parametrize(
