@@ -56,6 +56,7 @@ LOCKSTEP_ARGUMENTS = (
     "double_q",
     "advantage_coef",
     "shaping_coef",
+    "cost_coef",
     "agent_td_coef",
     "device",
 )

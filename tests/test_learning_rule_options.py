@@ -9,7 +9,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore, make_uav_vec_env
-from uav_urllc.shaping import DistancePotential
+from uav_urllc.core import agent_rewards
+from uav_urllc.shaping import CollisionCost, DistancePotential
 
 TINY = {"batch_size": 4, "buffer_size": 50}
 
@@ -63,8 +64,8 @@ def test_shaping_needs_a_potential():
     model = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), shaping_coef=1.0, **TINY)
     model.shaping_potential = None
     model.env = None
-    with pytest.raises(ValueError, match="shaping_coef > 0 needs a potential"):
-        model._potential()
+    with pytest.raises(ValueError, match="shaping_coef > 0 needs a shaping_potential"):
+        model._declared("shaping_potential", "shaping_coef")
     with pytest.raises(ValueError, match="shaping_coef must be >= 0, got -1"):
         GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), shaping_coef=-1)
 
@@ -107,6 +108,42 @@ def test_the_separation_term_of_the_potential():
     np.testing.assert_allclose(DistancePotential(config)(tensors).numpy(), expected.sum(-1), rtol=1e-5)
     with pytest.raises(ValueError, match="shaping_separation must be a finite number >= 0, got -1"):
         UAVURLLCConfig(shaping_separation=-1)
+
+
+@pytest.mark.parametrize("normalize_obs", [True, False])
+def test_the_collision_cost_is_minus_the_collision_part_of_the_reward(normalize_obs):
+    config = UAVURLLCConfig(normalize_obs=normalize_obs, collision_penalty=-0.7)
+    core = UAVURLLCCore(config, 64)
+    core.seed(3)
+    core.reset()
+    rng, collided = np.random.default_rng(0), 0
+    core.positions[:] = core.prev_positions[:] = rng.uniform(1400, 2400, core.positions.shape)  # crowded
+    core._update_observation(np.arange(64), first=True)
+    for _ in range(config.episode_length):
+        positions, target = core.positions.copy(), core.target.copy()
+        _, _, metrics = core.step(rng.integers(0, 8, (64, config.n_uavs)))
+        d_target = np.linalg.norm(core.target[:, None] - core.positions, axis=-1)
+        d_prev = np.linalg.norm(target[:, None] - positions, axis=-1)
+        no_pairs = np.full((64, config.n_uavs, config.n_uavs), np.inf)
+        collision_part = metrics["agent_rewards"] - agent_rewards(config, d_target, d_prev, no_pairs)
+        np.testing.assert_allclose(CollisionCost(config).per_agent(core.joint_observation()), -collision_part, atol=1e-9)
+        collided += metrics["collisions"].sum()
+    assert collided > 0  # random play collides: the test compares non-zero costs too
+
+
+def test_the_cost_lowers_the_training_reward_by_k_times_the_cost_of_the_next_state():
+    k, model = 2.0, _collected(0.0, cost_coef=2.0, agent_td_coef=1.0)
+    batch = model.replay_buffer.sample(4)
+    cost = CollisionCost(UAVURLLCConfig())
+    per_agent = cost.per_agent(batch.observations)[:, 1:]  # (B, T, N) of the states after each step
+    th.testing.assert_close(model._training_rewards(batch, per_agent=True), batch.agent_rewards - k * per_agent)
+    th.testing.assert_close(model._training_rewards(batch), batch.rewards - k * per_agent.sum(-1, keepdim=True))
+    np.testing.assert_array_equal(model.replay_buffer.rewards, _collected(0.0).replay_buffer.rewards)  # the env's
+    model.training_cost, model.env = None, None
+    with pytest.raises(ValueError, match="cost_coef > 0 needs a training_cost"):
+        model._training_rewards(batch)
+    with pytest.raises(ValueError, match="cost_coef must be >= 0, got -1"):
+        GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), cost_coef=-1)
 
 
 # ---------------------------------------------------------------- prioritised replay
@@ -217,7 +254,7 @@ def test_per_agent_shaping_adds_gamma_phi_n_next_minus_phi_n():
     expected = batch.agent_rewards + c * (0.9 * (1 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
     th.testing.assert_close(model._training_rewards(batch, per_agent=True), expected)
     model.shaping_potential = first_feature  # no per-agent terms
-    with pytest.raises(ValueError, match="needs a potential with a per_agent"):
+    with pytest.raises(ValueError, match="needs per-agent terms of the training reward"):
         model._training_rewards(batch, per_agent=True)
 
 

@@ -14,7 +14,16 @@ SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_ste
     "algorithm, kwargs",
     [
         (GAXNetQMIX, {"policy": "GAXNetPolicy"}),
-        (QMIX, {"prioritized_replay": True, "td_lambda": 0.0, "exploration_fraction": 0.5, "agent_td_coef": 0.5}),
+        (
+            QMIX,
+            {
+                "prioritized_replay": True,
+                "td_lambda": 0.0,
+                "exploration_fraction": 0.5,
+                "agent_td_coef": 0.5,
+                "cost_coef": 1.0,
+            },
+        ),
     ],
 )
 def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs):

@@ -1,11 +1,11 @@
-"""What the task's faces tell the learners that ask: its training metrics, a shaping potential and
-the episode length (attributes read by ``GAXNetQMIX`` through ``env.get_attr``)."""
+"""What the task's faces tell the learners that ask: its training metrics, a shaping potential, a
+training cost and the episode length (attributes read by ``GAXNetQMIX`` through ``env.get_attr``)."""
 
 from __future__ import annotations
 
 from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
-from uav_urllc.shaping import DistancePotential
+from uav_urllc.shaping import CollisionCost, DistancePotential
 
 
 class LearnerHooks:
@@ -19,6 +19,11 @@ class LearnerHooks:
     def shaping_potential(self) -> DistancePotential:
         """The task's potential for shaping a learner's training reward (:mod:`uav_urllc.shaping`)."""
         return DistancePotential(self.config)
+
+    @property
+    def training_cost(self) -> CollisionCost:
+        """The task's collisions as a cost a learner may charge more in training (:mod:`uav_urllc.shaping`)."""
+        return CollisionCost(self.config)
 
     @property
     def max_episode_steps(self) -> int:

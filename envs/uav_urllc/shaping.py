@@ -1,8 +1,10 @@
-"""A potential for shaping the training reward of the task (beyond the paper; off unless a learner asks).
+"""Terms a learner may add to the task's training reward (beyond the paper; off unless a learner asks).
 
 Potential-based shaping (Ng, Harada and Russell 1999) adds gamma Phi(s') - Phi(s) to the reward a
 learner trains on, which leaves the optimal policies unchanged. The task declares
 :class:`DistancePotential` as its faces' ``shaping_potential``; ``GAXNetQMIX(shaping_coef=c)`` uses it.
+:class:`CollisionCost` is the faces' ``training_cost``, the collisions of a state, which
+``GAXNetQMIX(cost_coef=k)`` charges k more times in training.
 """
 
 from __future__ import annotations
@@ -49,3 +51,30 @@ class DistancePotential:
             inside = (self.clearance - pair_distance).clip(min=0) * observation["observable"]
             phi = phi - self.separation * inside.sum(-1) * self.scale
         return phi
+
+
+class CollisionCost:
+    """C(s') = the collisions in the observations, priced as the task's reward prices them: each UAV's
+    term is |r^{i}| = -``collision_penalty`` times the number of other UAVs it sees closer than d_i,
+    so that the team's C is minus the collision part of the team reward r_t (1 per colliding pair
+    with the paper's -0.5 per ordered pair).
+
+    Same batches as :class:`DistancePotential` (``(...)`` from ``__call__``, ``(..., N)`` from
+    :meth:`per_agent`). Only pairs in view count (all colliding pairs while ``observation_radius`` >=
+    ``collision_distance``, as by default).
+
+    :param config: the task (for d_i, the penalty and whether observations are normalised)
+    """
+
+    def __init__(self, config: UAVURLLCConfig) -> None:
+        unit = config.grid_size if config.normalize_obs else 1.0
+        self.collision_distance = config.collision_distance / unit
+        self.price = -config.collision_penalty
+
+    def __call__(self, observation: dict[str, Any]) -> Any:
+        return self.per_agent(observation).sum(-1)
+
+    def per_agent(self, observation: dict[str, Any]) -> Any:
+        """Each UAV's term, ``(..., N)``."""
+        close = observation["others"][..., PAIR_DISTANCE_FEATURE] < self.collision_distance
+        return self.price * (close * observation["observable"]).sum(-1)

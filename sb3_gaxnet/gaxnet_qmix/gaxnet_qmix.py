@@ -111,6 +111,13 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         Gap"): the targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the
         greedy joint action minus that of the action taken, so that a worse action's value falls
         below the best one's; 0 (default, the paper's) leaves the targets alone
+    :param cost_coef: k of a training cost (beyond the paper): the targets use r - k C(s'), where C is the
+        env's ``training_cost`` (the UAV task's collisions, priced as its reward prices them, so that a
+        collision counts 1 + k times in training); unlike shaping this changes what is optimal, toward
+        fewer of what C counts. 0 (default, the paper's) leaves the reward alone; logs, evaluations and
+        results always see the env's reward
+    :param training_cost: C, a function of a batch of joint observations to ``(...)`` (with a ``per_agent``
+        method to ``(..., N)`` for ``agent_td_coef``); default: the env's ``training_cost`` attribute
     :param agent_td_coef: beta of an auxiliary per-agent TD loss (beyond the paper): each agent's utility Q_n
         is also fitted to its own part of the reward, r^n + gamma Q'_n(s', a'_n), with weight beta per agent
         (TD(lambda) and shaping as for the team, shaping with the potential's ``per_agent`` terms), which
@@ -165,6 +172,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         shaping_coef: float = 0.0,
         shaping_potential: Callable[[dict[str, th.Tensor]], th.Tensor] | None = None,
         advantage_coef: float = 0.0,
+        cost_coef: float = 0.0,
+        training_cost: Callable[[dict[str, th.Tensor]], th.Tensor] | None = None,
         agent_td_coef: float = 0.0,
         prioritized_replay: bool = False,
         priority_alpha: float = 0.6,
@@ -192,6 +201,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             raise ValueError(f"shaping_coef must be >= 0, got {shaping_coef}")
         if not 0.0 <= advantage_coef < 1.0:
             raise ValueError(f"advantage_coef must be in [0, 1), got {advantage_coef}")
+        if cost_coef < 0:
+            raise ValueError(f"cost_coef must be >= 0, got {cost_coef}")
         if agent_td_coef < 0:
             raise ValueError(f"agent_td_coef must be >= 0, got {agent_td_coef}")
         if not 0.0 <= priority_beta <= 1.0:
@@ -237,6 +248,8 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         self.shaping_coef = shaping_coef
         self.shaping_potential = shaping_potential
         self.advantage_coef = advantage_coef
+        self.cost_coef = cost_coef
+        self.training_cost = training_cost
         self.agent_td_coef = agent_td_coef
         self.prioritized_replay = prioritized_replay
         self.priority_alpha = priority_alpha
@@ -607,33 +620,39 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         return target_mixer(best, state) - target_mixer(taken, state)
 
     def _training_rewards(self, batch: EpisodeBatch, per_agent: bool = False) -> th.Tensor:
-        """The rewards the targets use: the env's, plus c (gamma Phi(s') - Phi(s)) with shaping (Phi(s') = 0 after
-        a termination; padding steps are masked out of the loss). ``per_agent``: each agent's part of the
-        reward, ``(B, T, N)``, shaped with the potential's per-agent terms Phi_n."""
+        """The rewards the targets use: the env's, minus k C(s') with a training cost, plus c (gamma Phi(s') - Phi(s))
+        with shaping (Phi(s') = 0 after a termination; padding steps are masked out of the loss). ``per_agent``:
+        each agent's part of the reward, ``(B, T, N)``, with the per-agent terms C_n and Phi_n."""
         rewards = batch.agent_rewards if per_agent else batch.rewards
-        if self.shaping_coef == 0.0:
-            return rewards
-        potential = self._potential()
-        if per_agent:
-            if not callable(getattr(potential, "per_agent", None)):
-                raise ValueError(
-                    "shaping_coef > 0 with agent_td_coef > 0 needs a potential with a per_agent(observations) method "
-                    f"giving each agent's term Phi_n, (..., N); {potential!r} has none"
-                )
-            phi = potential.per_agent(batch.observations)  # (B, T+1, N)
-        else:
-            phi = potential(batch.observations).unsqueeze(-1)  # (B, T+1, 1)
-        shaping = self.gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1]
-        return rewards + self.shaping_coef * shaping
+        if self.cost_coef > 0.0:
+            cost = self._per_step(self._declared("training_cost", "cost_coef"), batch.observations, per_agent)
+            rewards = rewards - self.cost_coef * cost[:, 1:]
+        if self.shaping_coef > 0.0:
+            phi = self._per_step(self._declared("shaping_potential", "shaping_coef"), batch.observations, per_agent)
+            rewards = rewards + self.shaping_coef * (self.gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
+        return rewards
 
-    def _potential(self) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
-        if self.shaping_potential is not None:
-            return self.shaping_potential
-        declared = None if self.env is None else declared_attribute(self.env, "shaping_potential")
+    @staticmethod
+    def _per_step(term: Callable, observations: dict[str, th.Tensor], per_agent: bool) -> th.Tensor:
+        """A training-reward term of every observation: ``(B, T+1, N)`` per agent, else ``(B, T+1, 1)``."""
+        if not per_agent:
+            return term(observations).unsqueeze(-1)
+        if not callable(getattr(term, "per_agent", None)):
+            raise ValueError(
+                f"agent_td_coef > 0 needs per-agent terms of the training reward: {term!r} has no per_agent(observations) "
+                "method giving each agent's term, (..., N)"
+            )
+        return term.per_agent(observations)
+
+    def _declared(self, name: str, coef: str) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
+        """The ``shaping_potential`` or ``training_cost`` given to the model, else the one its env declares."""
+        given = getattr(self, name)
+        if given is not None:
+            return given
+        declared = None if self.env is None else declared_attribute(self.env, name)
         if declared is None:
             raise ValueError(
-                "shaping_coef > 0 needs a potential: pass shaping_potential=..., or use an env that declares one "
-                "(a shaping_potential attribute)"
+                f"{coef} > 0 needs a {name}: pass {name}=..., or use an env that declares one (a {name} attribute)"
             )
         return declared
 
