@@ -1,9 +1,10 @@
 # gaxnet_qmix: TUNED on seeds 0, 1, 2, reported on held-out seeds. The Optuna study 'gaxnet' of docs/results/tuning/v2
 # (trial 13; 2000 episodes per seed and trial; python -m sb3_gaxnet.tune --learner gaxnet --report wrote
 # docs/results/tuning/v2/gaxnet/zoo.yml), plus a separation term in the shaping potential (env_kwargs
-# shaping_separation: 5.0), chosen by 5 000-episode runs on the tuning seeds (docs/results/probes/README.md):
-# trial 13 alone 25.7, 26.1, 25.1; with the separation term 26.4, 27.1 and seed 2 below; the previous
-# recommendation (v1 trial 1: QMIX mixer, TD(0.8), no shaping; held-out 24.4 [23.6, 24.7]) 23.4, 25.7, 24.7.
+# shaping_separation: 5.0) and advantage learning (advantage_coef: 0.2), chosen by 5 000-episode runs on the
+# tuning seeds (docs/results/probes/README.md): trial 13 alone 25.7, 26.1, 25.1; with the separation term
+# 26.5, 26.8, 25.5 (held-out 25.7 [25.3, 26.3], 0.28 collisions); with both 26.3 on seed 2 (0.19 collisions
+# against 0.49). The first recommendation (v1 trial 1; held-out 24.4 [23.6, 24.7]) scored 23.4, 25.7, 24.7.
 UAVURLLC-v0:
   n_timesteps: 100000.0
   policy: GAXNetPolicy
@@ -26,6 +27,7 @@ UAVURLLC-v0:
   exploration_final_eps: 0.05
   exploration_fraction: 0.4
   shaping_coef: 3.0
+  advantage_coef: 0.2
   prioritized_replay: false
   env_kwargs:
     time_feature: true

@@ -1,0 +1,66 @@
+"""Where and why finished runs collide: per-slot collisions of greedy episodes, and whether each collision
+could have been avoided by one of the two UAVs alone.
+
+Run from the repository root: ``python docs/results/probes/collisions.py RUN_FOLDER [RUN_FOLDER ...]``, e.g.
+``benchmark_runs/paper/tuned/gaxnet/seed_10`` (GAXNet or QMIX runs). For 200 greedy episodes (seed 777) it prints
+
+* ``per slot``: collisions per episode in each of the last eight slots;
+* ``avoidable``: the fraction of colliding pairs where one of the two UAVs had a move that, with every other
+  UAV's move as played, ends within URLLC range of the user and closer than d_i to no UAV;
+* ``in range before``: the fraction where both UAVs were within range one slot earlier;
+* ``already close``: the fraction where the pair was closer than d_i one slot earlier (a collision that lasts).
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch as th
+
+from sb3_gaxnet import GAXNetQMIX
+from uav_urllc import UAVURLLCConfig, UAVURLLCVecEnv
+from uav_urllc.core import ACTION_VECTORS
+
+EPISODES = 200
+
+
+def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Collisions per slot and episode, ``(T,)``, and one row per colliding pair and slot: (avoidable, in range
+    before, already close)."""
+    venv = UAVURLLCVecEnv(EPISODES, config=config)
+    venv.seed(777)
+    core, obs, state = venv.core, venv.reset(), None
+    moves = ACTION_VECTORS * config.uav_step
+    per_slot, events = np.zeros(config.episode_length), []
+    for t in range(config.episode_length):
+        before, target_before = core.positions.copy(), core.target.copy()
+        target_after = core._target_at(np.arange(EPISODES), t + 1)
+        action, state = model.predict(obs, state, deterministic=True)
+        obs, _, _, _ = venv.step(action)
+        after = np.clip(before + moves[action], 0.0, config.grid_size)  # the VecEnv resets after the last slot
+        pairs = np.linalg.norm(after[:, :, None] - after[:, None], axis=-1)
+        for e, n, m in zip(*np.nonzero(np.triu(pairs < config.collision_distance, k=1))):
+            per_slot[t] += 1
+            avoidable = False
+            for k in (n, m):
+                options = np.clip(before[e, k] + moves, 0.0, config.grid_size)  # (8, 2)
+                others = np.delete(after[e], k, axis=0)
+                apart = (np.linalg.norm(options[:, None] - others, axis=-1) >= config.collision_distance).all(-1)
+                in_range = np.linalg.norm(options - target_after[e], axis=-1) < config.urllc_range
+                avoidable |= bool((apart & in_range).any())
+            in_range_before = all(np.linalg.norm(before[e, k] - target_before[e]) < config.urllc_range for k in (n, m))
+            close = np.linalg.norm(before[e, n] - before[e, m]) < config.collision_distance
+            events.append((avoidable, in_range_before, close))
+    return per_slot / EPISODES, np.array(events, dtype=float).reshape(-1, 3)
+
+
+if __name__ == "__main__":
+    th.set_num_threads(1)
+    for folder in map(Path, sys.argv[1:]):
+        env_kwargs = json.loads((folder / "config.json").read_text())["hyperparams"].get("env_kwargs") or {}
+        per_slot, events = collision_events(GAXNetQMIX.load(folder / "model.zip", device="cpu"), UAVURLLCConfig(**env_kwargs))
+        print(f"{folder}: {per_slot.sum():.3f} collisions / episode; per slot 12-19 {np.round(per_slot[12:], 3)}")
+        if len(events):
+            avoidable, in_range, close = events.mean(axis=0)
+            print(f"  avoidable {avoidable:.2f}, in range before {in_range:.2f}, already close {close:.2f}")
