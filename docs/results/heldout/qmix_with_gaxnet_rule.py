@@ -1,5 +1,5 @@
 """QMIX with GAXNet's recommended learning rule (zoo_configs/gaxnet_qmix_tuned.yml without its policy, but with its
-parameter sharing) on the held-out seeds: the table qmix_with_gaxnet_rule.md. Run from the repository root:
+parameter sharing; without the advantage learning the rule gained after this table was made) on the held-out seeds: the table qmix_with_gaxnet_rule.md. Run from the repository root:
 python docs/results/heldout/qmix_with_gaxnet_rule.py"""
 
 from pathlib import Path
@@ -9,8 +9,8 @@ from sb3_gaxnet.reproduce.runs import RunSpec, run_one
 from sb3_gaxnet.zoo import load_hyperparams
 
 rule = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
-for key in ("policy", "n_timesteps"):
-    rule.pop(key)
+for key in ("policy", "n_timesteps", "advantage_coef"):  # the table predates GAXNet's advantage learning (0.2)
+    rule.pop(key, None)
 shared = rule.pop("policy_kwargs").get("share_parameters", False)
 rule["policy_kwargs"] = {**load_hyperparams("qmix_tuned", "UAVURLLC-v0")["policy_kwargs"], "share_parameters": shared}
 overrides = tuple(sorted(rule.items()))

@@ -8,7 +8,9 @@ Run from the repository root: ``python docs/results/probes/collisions.py RUN_FOL
 * ``avoidable``: the fraction of colliding pairs where one of the two UAVs had a move that, with every other
   UAV's move as played, ends within URLLC range of the user and closer than d_i to no UAV;
 * ``in range before``: the fraction where both UAVs were within range one slot earlier;
-* ``already close``: the fraction where the pair was closer than d_i one slot earlier (a collision that lasts).
+* ``already close``: the fraction where the pair was closer than d_i one slot earlier (a collision that lasts);
+* ``Q gap``: for each UAV of a pair that had such a move, its own utility of the move it made minus that of its
+  best such move (quartiles): > 0 means the agent valued the colliding move more.
 """
 
 import json
@@ -25,20 +27,25 @@ from uav_urllc.core import ACTION_VECTORS
 EPISODES = 200
 
 
-def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Collisions per slot and episode, ``(T,)``, and one row per colliding pair and slot: (avoidable, in range
-    before, already close)."""
+def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Collisions per slot and episode, ``(T,)``; one row per colliding pair and slot: (avoidable, in range
+    before, already close); and the Q gaps of the UAVs that could have avoided it."""
     venv = UAVURLLCVecEnv(EPISODES, config=config)
     venv.seed(777)
     core, obs, state = venv.core, venv.reset(), None
     moves = ACTION_VECTORS * config.uav_step
-    per_slot, events = np.zeros(config.episode_length), []
+    per_slot, events, choices = np.zeros(config.episode_length), [], []  # choices: (t, e, k, safe moves)
+    rows, actions = [obs], []
     for t in range(config.episode_length):
         before, target_before = core.positions.copy(), core.target.copy()
         target_after = core._target_at(np.arange(EPISODES), t + 1)
         action, state = model.predict(obs, state, deterministic=True)
-        obs, _, _, _ = venv.step(action)
-        after = np.clip(before + moves[action], 0.0, config.grid_size)  # the VecEnv resets after the last slot
+        obs, _, dones, infos = venv.step(action)
+        if dones.all():  # the VecEnv has reset the episodes; their last observations are in the infos
+            obs = {key: np.stack([info["terminal_observation"][key] for info in infos]) for key in obs}
+        rows.append(obs)
+        actions.append(action)
+        after = np.clip(before + moves[action], 0.0, config.grid_size)
         pairs = np.linalg.norm(after[:, :, None] - after[:, None], axis=-1)
         for e, n, m in zip(*np.nonzero(np.triu(pairs < config.collision_distance, k=1))):
             per_slot[t] += 1
@@ -47,20 +54,30 @@ def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndar
                 options = np.clip(before[e, k] + moves, 0.0, config.grid_size)  # (8, 2)
                 others = np.delete(after[e], k, axis=0)
                 apart = (np.linalg.norm(options[:, None] - others, axis=-1) >= config.collision_distance).all(-1)
-                in_range = np.linalg.norm(options - target_after[e], axis=-1) < config.urllc_range
-                avoidable |= bool((apart & in_range).any())
+                safe = apart & (np.linalg.norm(options - target_after[e], axis=-1) < config.urllc_range)
+                if safe.any():
+                    avoidable = True
+                    choices.append((t, e, k, safe))
             in_range_before = all(np.linalg.norm(before[e, k] - target_before[e]) < config.urllc_range for k in (n, m))
             close = np.linalg.norm(before[e, n] - before[e, m]) < config.collision_distance
             events.append((avoidable, in_range_before, close))
-    return per_slot / EPISODES, np.array(events, dtype=float).reshape(-1, 3)
+    observations = {key: th.as_tensor(np.stack([row[key] for row in rows], axis=1), dtype=th.float32) for key in obs}
+    taken = np.stack(actions, axis=1)  # (E, T, N)
+    with th.no_grad():
+        q = model.q_net.unroll(observations, th.as_tensor(taken)).numpy()  # (E, T + 1, N, A)
+    gaps = [q[e, t, k, taken[e, t, k]] - q[e, t, k][safe].max() for t, e, k, safe in choices]
+    return per_slot / EPISODES, np.array(events, dtype=float).reshape(-1, 3), np.array(gaps)
 
 
 if __name__ == "__main__":
     th.set_num_threads(1)
     for folder in map(Path, sys.argv[1:]):
         env_kwargs = json.loads((folder / "config.json").read_text())["hyperparams"].get("env_kwargs") or {}
-        per_slot, events = collision_events(GAXNetQMIX.load(folder / "model.zip", device="cpu"), UAVURLLCConfig(**env_kwargs))
+        model = GAXNetQMIX.load(folder / "model.zip", device="cpu")
+        per_slot, events, gaps = collision_events(model, UAVURLLCConfig(**env_kwargs))
         print(f"{folder}: {per_slot.sum():.3f} collisions / episode; per slot 12-19 {np.round(per_slot[12:], 3)}")
         if len(events):
             avoidable, in_range, close = events.mean(axis=0)
             print(f"  avoidable {avoidable:.2f}, in range before {in_range:.2f}, already close {close:.2f}")
+        if len(gaps):
+            print(f"  Q gap (quartiles) {np.round(np.quantile(gaps, [0.25, 0.5, 0.75]), 3)}")
