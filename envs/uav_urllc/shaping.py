@@ -55,7 +55,7 @@ class DistancePotential:
 
 class CollisionCost:
     """C(s') = the collisions in the observations, priced as the task's reward prices them: each UAV's
-    term is |r^{i}| = -``collision_penalty`` times the number of other UAVs it sees closer than d_i,
+    term is -``collision_penalty`` times the number of other UAVs it sees closer than d_i,
     so that the team's C is minus the collision part of the team reward r_t (1 per colliding pair
     with the paper's -0.5 per ordered pair).
 
