@@ -283,6 +283,7 @@ def objective(trial, learner: str, budget: Budget) -> float:
         if trial.should_prune():
             raise optuna.TrialPruned()
 
+    trial.set_user_attr("budget", {"seeds": list(budget.seeds), "episodes": budget.episodes})
     finals = train_seeds(learner, params, budget, report)
     trial.set_user_attr("seed_returns", finals)
     return iqm(finals)
@@ -317,12 +318,16 @@ def _budget(args: argparse.Namespace) -> Budget:
 
 
 def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
-    """One worker: ``n_trials`` trials of the shared study (TPE seeded per worker)."""
+    """One worker: up to ``n_trials`` trials of the shared study (TPE seeded per worker), and none once the study
+    has ``args.trials`` finished trials, whoever finished them (another process on the same storage, too)."""
     import optuna
 
     study = open_study(args)
     study.sampler = optuna.samplers.TPESampler(seed=args.sampler_seed + worker, n_startup_trials=args.startup_trials)
-    study.optimize(lambda trial: objective(trial, args.learner, _budget(args)), n_trials=n_trials)
+    enough = optuna.study.MaxTrialsCallback(
+        args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    )
+    study.optimize(lambda trial: objective(trial, args.learner, _budget(args)), n_trials=n_trials, callbacks=[enough])
 
 
 def _finished(study) -> int:
@@ -404,12 +409,17 @@ def write_report(args: argparse.Namespace) -> Path:
         params = trial_hyperparams(args.learner, fixed)  # the arguments it stands for
         data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
-        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params))
+        budget = best.user_attrs.get("budget", {"seeds": list(range(args.seeds)), "episodes": args.episodes})
+        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params, budget))
     return folder
 
 
-def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], episodes: int = 5000) -> str:
-    """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes."""
+def zoo_file(
+    args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any], episodes: int = 5000
+) -> str:
+    """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes;
+    ``budget`` (``seeds``, ``episodes``) is what the trial spent (recorded with it; the command line's for trials
+    made before the tuner recorded it)."""
     import yaml
 
     from sb3_gaxnet.zoo import load_hyperparams
@@ -435,8 +445,8 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], epis
         "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
     }
     header = (
-        f"# {zoo_algo}: TUNED on seeds {', '.join(map(str, range(args.seeds)))} by the Optuna study "
-        f"'{args.study_name or args.learner}' (trial {number}; {args.episodes} episodes per seed and trial), reported\n"
+        f"# {zoo_algo}: TUNED on seeds {', '.join(map(str, budget['seeds']))} by the Optuna study "
+        f"'{args.study_name or args.learner}' (trial {number}; {budget['episodes']} episodes per seed and trial), reported\n"
         f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --report.\n"
     )
     body = yaml.safe_dump({"UAVURLLC-v0": entry}, sort_keys=False)

@@ -28,6 +28,9 @@ def test_a_two_trial_two_seed_study_end_to_end(tmp_path, capsys):
     capsys.readouterr()
     tune.main(["--learner", "qmix", "--trials", "2", "--seeds", "2", "--workers", "1", "--out", str(tmp_path), *TINY])
     assert "2 trials done, 0 to run" in capsys.readouterr().out  # a finished study is resumed, not redone
+    tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path)])  # the default budget on the command line
+    assert "seeds 0, 1 by the Optuna study 'qmix' (trial" in (folder / "zoo.yml").read_text()
+    assert "; 20 episodes per seed and trial)" in (folder / "zoo.yml").read_text()  # what the trials spent
 
 
 @pytest.mark.parametrize("kind", ["journal", "sqlite"])
@@ -39,6 +42,15 @@ def test_two_workers_share_one_study_without_losing_or_duplicating_a_trial(tmp_p
     assert _finished(tune.open_study(args)) == [0, 1, 2, 3]
     tune.main([*common, "--trials", "5", "--workers", "2"])  # resume: exactly the one missing trial
     assert _finished(tune.open_study(args)) == [0, 1, 2, 3, 4]
+
+
+def test_a_late_worker_stops_at_the_studys_target(tmp_path):
+    """A worker whose share was counted before other workers finished trials stops at the study's target
+    (two tuner processes started at different times on one journal once ran one trial too many)."""
+    common = ["--learner", "qmix", "--seeds", "1", "--out", str(tmp_path), "--no-enqueue", *TINY]
+    tune.main([*common, "--trials", "2", "--workers", "1"])
+    tune.work(tune.parse_args([*common, "--trials", "3"]), n_trials=5, worker=1)  # a share of 5, counted too early
+    assert _finished(tune.open_study(tune.parse_args(common))) == [0, 1, 2]
 
 
 def test_the_search_space_gives_constructor_arguments():

@@ -1,5 +1,7 @@
-# qmix: TUNED on seeds 0, 1, 2 by the Optuna study 'qmix' (trial 2; 2000 episodes per seed and trial), reported
-# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner qmix --report.
+# qmix: TUNED on seeds 0, 1, 2 by the second Optuna study 'qmix' of docs/results/tuning/v2 (trial 9; 2000 episodes
+# per seed and trial; 14 finished trials, the size of GAXNet's second study), reported on held-out seeds. Written by
+# python -m sb3_gaxnet.tune --learner qmix --report --seeds 3 --episodes 2000 --out docs/results/tuning/v2. The first
+# study's best (docs/results/tuning/qmix, trial 2: held-out 19.9 [19.0, 22.0]) is in the git history.
 UAVURLLC-v0:
   n_timesteps: 100000.0
   policy: RNNPolicy
@@ -12,17 +14,19 @@ UAVURLLC-v0:
   max_grad_norm: 10
   mixer: qmix
   gradient_steps: 16
-  gamma: 0.9
-  td_lambda: 0.9
+  gamma: 0.99
+  td_lambda: 0.5
   tau: 1.0
   target_update_interval: 100
-  learning_rate: lin_0.0023382678345482836
+  learning_rate: lin_0.0020857392134670644
   batch_size: 64
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05
-  exploration_fraction: 0.1
-  shaping_coef: 3.0
+  exploration_fraction: 0.05
+  shaping_coef: 1.0
+  agent_td_coef: 1.0
   prioritized_replay: true
   env_kwargs:
-    time_feature: false
-  policy_kwargs: dict(hidden_dim=64, last_action=True, share_parameters=False)
+    time_feature: true
+    shaping_separation: 5.0
+  policy_kwargs: dict(hidden_dim=64, last_action=True, share_parameters=False, dueling=True)
