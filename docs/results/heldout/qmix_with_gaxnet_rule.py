@@ -1,6 +1,6 @@
 """QMIX with GAXNet's recommended learning rule (zoo_configs/gaxnet_qmix_tuned.yml without its policy, but with its
-parameter sharing; without the advantage learning the rule gained after this table was made) on the held-out seeds: the table qmix_with_gaxnet_rule.md. Run from the repository root:
-python docs/results/heldout/qmix_with_gaxnet_rule.py"""
+parameter sharing; without the advantage learning the rule gained after this table was made) on the held-out seeds:
+the table qmix_with_gaxnet_rule.md. Run from the repository root: python docs/results/heldout/qmix_with_gaxnet_rule.py"""
 
 from pathlib import Path
 

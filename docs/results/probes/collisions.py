@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import torch as th
+from rollouts import greedy_episodes  # this folder
 
 from sb3_gaxnet import GAXNetQMIX
-from uav_urllc import UAVURLLCConfig, UAVURLLCVecEnv
+from uav_urllc import UAVURLLCConfig
 from uav_urllc.core import ACTION_VECTORS
 
 EPISODES = 200
@@ -30,22 +31,21 @@ EPISODES = 200
 def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Collisions per slot and episode, ``(T,)``; one row per colliding pair and slot: (avoidable, in range
     before, already close); and the Q gaps of the UAVs that could have avoided it."""
-    venv = UAVURLLCVecEnv(EPISODES, config=config)
-    venv.seed(777)
-    core, obs, state = venv.core, venv.reset(), None
+    positions, targets = [], []  # before every slot
+    everything = np.arange(EPISODES)
+
+    def record(venv) -> None:
+        positions.append(venv.core.positions.copy())
+        targets.append((venv.core.target.copy(), venv.core._target_at(everything, venv.core.t + 1)))
+
+    observations, taken = greedy_episodes(model, config, EPISODES, seed=777, before_step=record)
+    with th.no_grad():
+        q = model.q_net.unroll(observations, taken).numpy()  # (E, T + 1, N, A)
+    taken = taken.numpy()  # (E, T, N)
     moves = ACTION_VECTORS * config.uav_step
-    per_slot, events, choices = np.zeros(config.episode_length), [], []  # choices: (t, e, k, safe moves)
-    rows, actions = [obs], []
-    for t in range(config.episode_length):
-        before, target_before = core.positions.copy(), core.target.copy()
-        target_after = core._target_at(np.arange(EPISODES), t + 1)
-        action, state = model.predict(obs, state, deterministic=True)
-        obs, _, dones, infos = venv.step(action)
-        if dones.all():  # the VecEnv has reset the episodes; their last observations are in the infos
-            obs = {key: np.stack([info["terminal_observation"][key] for info in infos]) for key in obs}
-        rows.append(obs)
-        actions.append(action)
-        after = np.clip(before + moves[action], 0.0, config.grid_size)
+    per_slot, events, gaps = np.zeros(config.episode_length), [], []
+    for t, (before, (target_before, target_after)) in enumerate(zip(positions, targets)):
+        after = np.clip(before + moves[taken[:, t]], 0.0, config.grid_size)
         pairs = np.linalg.norm(after[:, :, None] - after[:, None], axis=-1)
         for e, n, m in zip(*np.nonzero(np.triu(pairs < config.collision_distance, k=1))):
             per_slot[t] += 1
@@ -57,15 +57,10 @@ def collision_events(model: GAXNetQMIX, config: UAVURLLCConfig) -> tuple[np.ndar
                 safe = apart & (np.linalg.norm(options - target_after[e], axis=-1) < config.urllc_range)
                 if safe.any():
                     avoidable = True
-                    choices.append((t, e, k, safe))
+                    gaps.append(q[e, t, k, taken[e, t, k]] - q[e, t, k][safe].max())
             in_range_before = all(np.linalg.norm(before[e, k] - target_before[e]) < config.urllc_range for k in (n, m))
             close = np.linalg.norm(before[e, n] - before[e, m]) < config.collision_distance
             events.append((avoidable, in_range_before, close))
-    observations = {key: th.as_tensor(np.stack([row[key] for row in rows], axis=1), dtype=th.float32) for key in obs}
-    taken = np.stack(actions, axis=1)  # (E, T, N)
-    with th.no_grad():
-        q = model.q_net.unroll(observations, th.as_tensor(taken)).numpy()  # (E, T + 1, N, A)
-    gaps = [q[e, t, k, taken[e, t, k]] - q[e, t, k][safe].max() for t, e, k, safe in choices]
     return per_slot / EPISODES, np.array(events, dtype=float).reshape(-1, 3), np.array(gaps)
 
 

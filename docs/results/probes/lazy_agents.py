@@ -16,27 +16,16 @@ from pathlib import Path
 
 import numpy as np
 import torch as th
+from rollouts import greedy_episodes  # this folder
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.reproduce.reports import _final
-from uav_urllc import UAVURLLCConfig, UAVURLLCVecEnv
+from uav_urllc import UAVURLLCConfig
 
 
 def mixer_view(model: GAXNetQMIX, config: UAVURLLCConfig, episodes: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """(dQ_tot/dQ_n averaged over slots and episodes, Q spread at t = 0), per agent, on greedy episodes."""
-    venv = UAVURLLCVecEnv(episodes, config=config)
-    venv.seed(2000)
-    obs, state = venv.reset(), None
-    rows, actions = [obs], []
-    for _ in range(config.episode_length):
-        action, state = model.predict(obs, state, deterministic=True)
-        obs, _, dones, infos = venv.step(action)
-        if dones.all():  # the VecEnv has reset the episodes; their last observations are in the infos
-            obs = {key: np.stack([info["terminal_observation"][key] for info in infos]) for key in obs}
-        rows.append(obs)
-        actions.append(action)
-    observations = {key: th.as_tensor(np.stack([row[key] for row in rows], axis=1), dtype=th.float32) for key in obs}
-    taken_actions = th.as_tensor(np.stack(actions, axis=1))
+    observations, taken_actions = greedy_episodes(model, config, episodes, seed=2000)
     with th.no_grad():
         q = model.q_net.unroll(observations, taken_actions)
     taken = q[:, :-1].gather(-1, taken_actions.unsqueeze(-1)).squeeze(-1).requires_grad_(True)
