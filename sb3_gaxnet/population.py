@@ -40,7 +40,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_gaxnet.common.buffers import EpisodeBatch
-from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX, Networks
+from sb3_gaxnet.common.callbacks import declared_attribute
+from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX, LossCoefficients, Networks
 
 #: Constructor arguments that shape the batched update: every replica must have the same.
 LOCKSTEP_ARGUMENTS = (
@@ -51,15 +52,15 @@ LOCKSTEP_ARGUMENTS = (
     "gradient_steps",
     "train_freq",
     "n_envs",
-    "gamma",
-    "td_lambda",
     "double_q",
-    "advantage_coef",
-    "shaping_coef",
-    "cost_coef",
     "agent_td_coef",
     "device",
 )
+#: Constructor arguments that may differ between replicas although they enter the batched update: they
+#: only enter the targets, so each replica's value rides along the replica axis (``LossCoefficients``).
+PER_REPLICA_COEFFICIENTS = LossCoefficients._fields
+#: What the shaping and the training cost are made of: every replica must use the same.
+SHARED_TERMS = ("shaping_potential", "training_cost")
 
 
 class _Unroll(nn.Module):
@@ -93,7 +94,9 @@ class Population:
     :param env: an env id, or a function of a replica's seed that returns its ``VecEnv``
     :param seeds: one replica per seed
     :param replica_kwargs: per-replica constructor arguments over ``kwargs`` (one dict per seed), e.g. other
-        exploration settings or learning rates; the arguments in :data:`LOCKSTEP_ARGUMENTS` must agree
+        exploration settings, learning rates, or the coefficients of the targets (gamma, td_lambda,
+        shaping_coef, cost_coef, advantage_coef), so that a population can be a small sweep; the arguments
+        in :data:`LOCKSTEP_ARGUMENTS` must agree
     :param kwargs: constructor arguments of every replica (``policy``, ``n_envs`` is the env's business, ...)
     """
 
@@ -131,6 +134,14 @@ class Population:
                     raise ValueError(
                         f"replica {k} (seed {self.seeds[k]}) has {name}={mine!r}, replica 0 has {theirs!r}: "
                         f"the replicas of a population must agree on {', '.join(LOCKSTEP_ARGUMENTS)}"
+                    )
+            for name in SHARED_TERMS:
+                mine, theirs = _term(model, name), _term(first, name)
+                if not _same_term(mine, theirs):
+                    raise ValueError(
+                        f"replica {k} (seed {self.seeds[k]}) has the {name} {mine!r}, replica 0 {theirs!r}: the "
+                        "replicas of a population share one (their envs must declare the same, e.g. the same "
+                        "shaping_separation)"
                     )
 
     @contextmanager
@@ -248,8 +259,23 @@ class Population:
         buffers = {role: dict(modules[role].named_buffers()) for role in modules}
         steps = max(batch.actions.shape[1] for batch in batches)
         batch_tensors = _stack_batches(batches, steps)
+        # a coefficient the replicas share stays a float (and gates its term as for one model); one they
+        # differ in rides along the replica axis
+        values = {name: [getattr(model, name) for model in models] for name in PER_REPLICA_COEFFICIENTS}
+        shared = {name: replicas[0] for name, replicas in values.items() if len(set(replicas)) == 1}
+        device = batch_tensors["actions"].device
+        varying = {
+            name: th.tensor(replicas, dtype=th.float32, device=device)
+            for name, replicas in values.items()
+            if name not in shared
+        }
 
-        def loss(params: dict[str, dict[str, th.Tensor]], targets: dict[str, dict[str, th.Tensor]], tensors: dict[str, Any]):
+        def loss(
+            params: dict[str, dict[str, th.Tensor]],
+            targets: dict[str, dict[str, th.Tensor]],
+            tensors: dict[str, Any],
+            coefficients: dict[str, th.Tensor],
+        ):
             def call(role, *args):
                 return functional_call(modules[role], {**(params | targets)[role], **buffers[role]}, args)
 
@@ -260,14 +286,16 @@ class Population:
                 lambda qs, state: call("target_mixer", qs, state),
             )
             batch = EpisodeBatch(**tensors)
-            value, td_error, q_tot, target_values = template._td_loss(batch, networks)
+            value, td_error, q_tot, target_values = template._td_loss(
+                batch, networks, LossCoefficients(**shared, **coefficients)
+            )
             return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
 
         trained = {role: {n: p.requires_grad_(True) for n, p in stacked[role].items()} for role in ("q", "mixer")}
         frozen = {role: stacked[role] for role in ("target_q", "target_mixer")}
-        values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors)
+        loss_values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors, varying)
         leaves = [*trained["q"].values(), *trained["mixer"].values()]
-        flat = th.autograd.grad(values.sum(), leaves)
+        flat = th.autograd.grad(loss_values.sum(), leaves)
         return list(flat), losses, tuple(parts)
 
     # ------------------------------------------------------------------ saving
@@ -299,6 +327,21 @@ class Population:
         population._rng_states = [_capture_rng() for _ in population.seeds]
         population._check_lockstep()
         return population
+
+
+def _term(model: GAXNetQMIX, name: str) -> Any:
+    """The shaping potential or training cost a replica would use (given, else its env's; None if neither)."""
+    given = getattr(model, name)
+    return given if given is not None or model.env is None else declared_attribute(model.env, name)
+
+
+def _same_term(mine: Any, theirs: Any) -> bool:
+    """The same object, or equal objects of one class by their attributes (two ``DistancePotential`` of one
+    config); functions and other objects without attributes only as the same object."""
+    if mine is theirs or mine == theirs:
+        return True
+    attributes = getattr(mine, "__dict__", None)
+    return type(mine) is type(theirs) and bool(attributes) and attributes == getattr(theirs, "__dict__", None)
 
 
 def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:

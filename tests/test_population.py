@@ -43,9 +43,31 @@ def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs):
     assert any(not th.allclose(a, b) for a, b in zip(first.values(), second.values()))  # independent replicas
 
 
+def test_replicas_may_differ_in_the_coefficients_of_the_targets():
+    """A two-replica sweep over gamma, lambda, shaping, cost and advantage learning: each replica is its
+    configuration's run alone (replica 0 has every term off, which the batched update computes as 0 times
+    the term and TD(0) through the TD(lambda) recursion)."""
+    seeds = [3, 7]
+    sweep = [
+        {"gamma": 0.99, "td_lambda": 0.0, "shaping_coef": 0.0, "cost_coef": 0.0, "advantage_coef": 0.0},
+        {"gamma": 0.9, "td_lambda": 0.6, "shaping_coef": 1.0, "cost_coef": 0.5, "advantage_coef": 0.2},
+    ]
+    env = lambda seed: make_uav_vec_env(2, seed=seed, shaping_separation=5.0)  # noqa: E731
+    population = Population(QMIX, env, seeds=seeds, replica_kwargs=sweep, **SMALL)
+    population.learn(300)
+    for replica, seed, kwargs in zip(population.models, seeds, sweep):
+        solo = QMIX(env=env(seed), seed=seed, **SMALL, **kwargs)
+        solo.learn(300)
+        assert replica._n_updates == solo._n_updates > 0
+        for mine, theirs in zip(replica.policy.state_dict().values(), solo.policy.state_dict().values()):
+            th.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-5)
+
+
 def test_replicas_must_agree_on_the_update():
-    with pytest.raises(ValueError, match=r"replica 1 .* gamma=0.9.* must agree"):
-        Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"gamma": 0.9}])
+    with pytest.raises(ValueError, match=r"replica 1 .* batch_size=8.* must agree"):
+        Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"batch_size": 8}])
+    with pytest.raises(ValueError, match=r"replica 1 .* shaping_potential .* share one"):
+        Population(QMIX, lambda seed: make_uav_vec_env(2, seed=seed, shaping_separation=float(seed)), seeds=[0, 1])
     with pytest.raises(ValueError, match="distinct"):
         Population(QMIX, "UAVURLLC-v0", seeds=[0, 0])
     population = Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"exploration_final_eps": 0.2}])

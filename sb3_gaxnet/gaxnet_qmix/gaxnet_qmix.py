@@ -45,6 +45,24 @@ class Networks(NamedTuple):
     target_mixer: Callable[[th.Tensor, th.Tensor], th.Tensor]
 
 
+class LossCoefficients(NamedTuple):
+    """The hyperparameters that enter only the targets: Python floats (the model's own), or, for a
+    :class:`sb3_gaxnet.Population` whose replicas differ in one, that replica's value as a 0-d tensor
+    under ``vmap``. A tensor always takes its term's branch; a replica whose value is 0 then gets exactly
+    what the branch's absence gives (0 times a finite term; TD(0) through the TD(lambda) recursion)."""
+
+    gamma: float | th.Tensor
+    td_lambda: float | th.Tensor
+    shaping_coef: float | th.Tensor
+    cost_coef: float | th.Tensor
+    advantage_coef: float | th.Tensor
+
+
+def _active(coefficient: float | th.Tensor) -> bool:
+    """Whether a term of the loss is computed: its coefficient is > 0, or differs between replicas."""
+    return th.is_tensor(coefficient) or coefficient > 0.0
+
+
 def _check_hyperparameters(gamma, initial_eps, final_eps, fraction, gradient_steps) -> None:
     """Reject values outside the ranges the learning rule is defined for (each error names the value)."""
     if not 0.0 < gamma <= 1.0:
@@ -552,9 +570,16 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         loss, td_error, q_tot, targets = self._td_loss(batch)
         return loss, *self._loss_statistics(batch, td_error, q_tot, targets)
 
-    def _td_loss(self, batch: EpisodeBatch, networks: Networks | None = None) -> tuple[th.Tensor, ...]:
+    def _loss_coefficients(self) -> LossCoefficients:
+        return LossCoefficients(self.gamma, self.td_lambda, self.shaping_coef, self.cost_coef, self.advantage_coef)
+
+    def _td_loss(
+        self, batch: EpisodeBatch, networks: Networks | None = None, coefficients: LossCoefficients | None = None
+    ) -> tuple[th.Tensor, ...]:
         """The loss and its parts (masked TD error, mixed value, targets), tensor operations only, so that
-        :class:`sb3_gaxnet.Population` can map it over replicas; ``networks`` default to the model's own."""
+        :class:`sb3_gaxnet.Population` can map it over replicas; ``networks`` and ``coefficients`` default to
+        the model's own."""
+        c = coefficients or self._loss_coefficients()
         unroll, target_unroll, mixer, target_mixer = networks or Networks(
             self.q_net.unroll, self.q_net_target.unroll, self.mixer_net, self.mixer_net_target
         )
@@ -570,12 +595,13 @@ class GAXNetQMIX(OffPolicyAlgorithm):
                 chooser = chooser.masked_fill(~available[:, 1:], -th.inf)
             next_q = target_q.gather(-1, chooser.argmax(dim=-1, keepdim=True)).squeeze(-1)  # (B, T, N)
             next_value = target_mixer(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
-            targets = self._td_targets(batch, next_value, self._training_rewards(batch))
-            if self.advantage_coef > 0.0:
+            targets = self._td_targets(batch, next_value, self._training_rewards(batch, coefficients=c), c)
+            if _active(c.advantage_coef):
                 gap = self._action_gap(all_target_q[:, :-1], actions, obs["state"][:, :-1], available, target_mixer)
-                targets = targets - self.advantage_coef * gap
+                targets = targets - c.advantage_coef * gap
             if self.agent_td_coef > 0.0:
-                agent_targets = self._td_targets(batch, next_q, self._training_rewards(batch, per_agent=True))
+                agent_rewards = self._training_rewards(batch, per_agent=True, coefficients=c)
+                agent_targets = self._td_targets(batch, next_q, agent_rewards, c)
         q_tot = mixer(q_taken, obs["state"][:, :-1])
         loss, td_error = self._squared_td_error(batch, q_tot, targets)
         if self.agent_td_coef > 0.0:
@@ -619,17 +645,20 @@ class GAXNetQMIX(OffPolicyAlgorithm):
         target_mixer = self.mixer_net_target if target_mixer is None else target_mixer
         return target_mixer(best, state) - target_mixer(taken, state)
 
-    def _training_rewards(self, batch: EpisodeBatch, per_agent: bool = False) -> th.Tensor:
+    def _training_rewards(
+        self, batch: EpisodeBatch, per_agent: bool = False, coefficients: LossCoefficients | None = None
+    ) -> th.Tensor:
         """The rewards the targets use: the env's, minus k C(s') with a training cost, plus c (gamma Phi(s') - Phi(s))
         with shaping (Phi(s') = 0 after a termination; padding steps are masked out of the loss). ``per_agent``:
         each agent's part of the reward, ``(B, T, N)``, with the per-agent terms C_n and Phi_n."""
+        c = coefficients or self._loss_coefficients()
         rewards = batch.agent_rewards if per_agent else batch.rewards
-        if self.cost_coef > 0.0:
+        if _active(c.cost_coef):
             cost = self._per_step(self._declared("training_cost", "cost_coef"), batch.observations, per_agent)
-            rewards = rewards - self.cost_coef * cost[:, 1:]
-        if self.shaping_coef > 0.0:
+            rewards = rewards - c.cost_coef * cost[:, 1:]
+        if _active(c.shaping_coef):
             phi = self._per_step(self._declared("shaping_potential", "shaping_coef"), batch.observations, per_agent)
-            rewards = rewards + self.shaping_coef * (self.gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
+            rewards = rewards + c.shaping_coef * (c.gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
         return rewards
 
     @staticmethod
@@ -656,25 +685,32 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             )
         return declared
 
-    def _td_targets(self, batch: EpisodeBatch, next_value: th.Tensor, rewards: th.Tensor | None = None) -> th.Tensor:
+    def _td_targets(
+        self,
+        batch: EpisodeBatch,
+        next_value: th.Tensor,
+        rewards: th.Tensor | None = None,
+        coefficients: LossCoefficients | None = None,
+    ) -> th.Tensor:
         """y_t = r_t + gamma (1 - terminated_t) [(1 - lambda) V'(t+1) + lambda y_{t+1}], with y_T = V'(T).
 
         ``next_value[:, t]`` is the target mixer's value of the observation after step t; with
         lambda = 0 these are one-step targets. A time-limit end is not terminal: it bootstraps.
-        ``rewards`` default to the batch's.
+        ``rewards`` default to the batch's, ``coefficients`` (gamma, lambda) to the model's.
         """
+        c = coefficients or self._loss_coefficients()
         rewards = batch.rewards if rewards is None else rewards
         not_done = 1.0 - batch.terminated
-        if self.td_lambda == 0.0:
-            return rewards + self.gamma * not_done * next_value
+        if not _active(c.td_lambda):
+            return rewards + c.gamma * not_done * next_value
         steps = next_value.shape[1]
         targets = th.zeros_like(next_value)
         running = next_value[:, -1]
         for t in reversed(range(steps)):
             # at the last real step of an episode (the next step is padding) the blend is V'(t+1)
             continues = batch.mask[:, t + 1] if t + 1 < steps else th.zeros_like(batch.mask[:, t])
-            blend = next_value[:, t] + self.td_lambda * continues * (running - next_value[:, t])
-            running = rewards[:, t] + self.gamma * not_done[:, t] * blend
+            blend = next_value[:, t] + c.td_lambda * continues * (running - next_value[:, t])
+            running = rewards[:, t] + c.gamma * not_done[:, t] * blend
             targets[:, t] = running
         return targets
 
