@@ -233,7 +233,7 @@ class Budget:
     final_episodes: int = 100
 
 
-def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=None) -> list[float]:
+def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=None, population: bool = False) -> list[float]:
     """Train one configuration on every seed of ``budget``, one after the other; return each seed's final
     greedy return. Each seed's run is the one ``python -m sb3_gaxnet.reproduce`` would train (one
     ``learn`` call over the whole budget, so that every schedule runs over it), paused for evaluations.
@@ -243,35 +243,54 @@ def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=Non
         that seed's mean greedy evaluation return; seed i's k-th evaluation is step ``i * C + k - 1``
         (C evaluations per seed), so that the pruner compares like with like across trials (it may
         raise ``optuna.TrialPruned``, which stops the trial)
+    :param population: train the seeds at once, as one :class:`~sb3_gaxnet.Population` (value learners
+        only): the same runs and steps, reported in the order the seeds reach them
     """
     import torch
 
     from sb3_gaxnet.evaluation import evaluate
-    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner
+    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner, build_population
     from uav_urllc import UAVURLLCConfig
 
+    if population and learner in PPO_LEARNERS:
+        raise ValueError(f"a population trains a value learner (gaxnet, attention, qmix), not {learner!r}")
     torch.set_num_threads(1)
     config = UAVURLLCConfig(**(params.get("env_kwargs") or {}))
     agents_per_entry = config.n_uavs if learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
     per_seed = math.ceil(budget.episodes / budget.eval_every) - 1  # evaluations before the end
-    finals = []
-    for i, seed in enumerate(budget.seeds):
-        model, actor = build_learner(learner, params, seed, config)
+    timesteps = budget.episodes * config.episode_length * agents_per_entry
 
-        def evaluation(episodes: int, i=i, model=model, actor=actor) -> None:
+    def evaluations(i: int, model, actor) -> PeriodicEvaluation:
+        def evaluation(episodes: int) -> None:
             k = episodes // budget.eval_every
             if report is not None and k <= per_seed:
                 returns = evaluate(actor(model), budget.eval_episodes, seed=EVAL_SEED, config=config).returns
                 report(i * per_seed + k - 1, float(returns.mean()))
 
-        callback = PeriodicEvaluation(budget.eval_every, budget.episodes, agents_per_entry, evaluation)
-        model.learn(budget.episodes * config.episode_length * agents_per_entry, callback=callback)
-        finals.append(float(evaluate(actor(model), budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean()))
+        return PeriodicEvaluation(budget.eval_every, budget.episodes, agents_per_entry, evaluation)
+
+    def final(model, actor) -> float:
+        return float(evaluate(actor(model), budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean())
+
+    if population:
+        replicas = build_population(params, list(budget.seeds), config)
+        replicas.learn(timesteps, callback=[evaluations(i, model, _itself) for i, model in enumerate(replicas.models)])
+        return [final(model, _itself) for model in replicas.models]
+    finals = []
+    for i, seed in enumerate(budget.seeds):
+        model, actor = build_learner(learner, params, seed, config)
+        model.learn(timesteps, callback=evaluations(i, model, actor))
+        finals.append(final(model, actor))
     return finals
 
 
-def objective(trial, learner: str, budget: Budget) -> float:
-    """The IQM over seeds of the final greedy return of the trial's configuration."""
+def _itself(model):
+    return model
+
+
+def objective(trial, learner: str, budget: Budget, population: bool = False) -> float:
+    """The IQM over seeds of the final greedy return of the trial's configuration (``population``: see
+    :func:`train_seeds`)."""
     import optuna
 
     from sb3_gaxnet.reproduce.statistics import iqm
@@ -284,7 +303,7 @@ def objective(trial, learner: str, budget: Budget) -> float:
             raise optuna.TrialPruned()
 
     trial.set_user_attr("budget", {"seeds": list(budget.seeds), "episodes": budget.episodes})
-    finals = train_seeds(learner, params, budget, report)
+    finals = train_seeds(learner, params, budget, report, population)
     trial.set_user_attr("seed_returns", finals)
     return iqm(finals)
 
@@ -327,7 +346,9 @@ def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
     enough = optuna.study.MaxTrialsCallback(
         args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
-    study.optimize(lambda trial: objective(trial, args.learner, _budget(args)), n_trials=n_trials, callbacks=[enough])
+    study.optimize(
+        lambda trial: objective(trial, args.learner, _budget(args), args.population), n_trials=n_trials, callbacks=[enough]
+    )
 
 
 def _finished(study) -> int:
@@ -469,8 +490,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--sampler-seed", type=int, default=0, help="TPE's seed (worker i uses seed + i)")
     parser.add_argument("--startup-trials", type=int, default=6, help="random trials before TPE models the space")
     parser.add_argument("--no-enqueue", action="store_true", help="do not start with the hand-tuned configurations")
+    parser.add_argument(
+        "--population",
+        action="store_true",
+        help="train a trial's seeds at once as one sb3_gaxnet.Population (value learners; same results)",
+    )
     parser.add_argument("--report", action="store_true", help="only write the report of the study")
     args = parser.parse_args(argv)
+    if args.population and args.learner in PPO_LEARNERS:
+        parser.error(f"--population trains a value learner (gaxnet, attention, qmix), not {args.learner}")
     for name in ("trials", "seeds", "episodes", "eval_every", "eval_episodes", "final_episodes", "workers"):
         if getattr(args, name) < (0 if name == "trials" else 1):
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")

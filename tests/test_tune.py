@@ -85,3 +85,19 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
     model.learn(episodes * 20 * (4 if learner == "mappo" else 1))
     whole = evaluate(actor(model), 4, seed=tune.FINAL_SEED, config=config).returns.mean()
     assert reports == [0] and chunked == [pytest.approx(whole, abs=1e-9)]
+
+
+def test_a_population_trial_trains_the_same_seeds():
+    """``--population`` trains a trial's seeds as one Population: the same final returns and reports."""
+    params = tune.trial_hyperparams("qmix", optuna.trial.FixedTrial({**tune.HAND_TUNED, "batch_size": 32}))
+    budget = tune.Budget(seeds=(0, 1), episodes=64, eval_every=32, eval_episodes=2, final_episodes=4)
+    alone, together = [], []
+    finals = tune.train_seeds("qmix", params, budget, report=lambda step, value: alone.append((step, value)))
+    pooled = tune.train_seeds("qmix", params, budget, lambda step, value: together.append((step, value)), population=True)
+    assert pooled == pytest.approx(finals, abs=1e-6) and len(set(finals)) == 2
+    assert [step for step, _ in sorted(together)] == [step for step, _ in alone] == [0, 1]
+    assert [value for _, value in sorted(together)] == pytest.approx([value for _, value in alone], abs=1e-6)
+    with pytest.raises(ValueError, match="not 'mappo'"):
+        tune.train_seeds("mappo", params, budget, population=True)
+    with pytest.raises(SystemExit):
+        tune.parse_args(["--learner", "ps_ppo", "--population"])

@@ -242,9 +242,7 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     of its seed alone), with the population's wall time divided among them. Returns their summaries."""
     import torch
 
-    from sb3_gaxnet import GAXNetQMIX, Population
     from sb3_gaxnet.evaluation import evaluate
-    from sb3_gaxnet.zoo import constructor_arguments
 
     different = {(spec.learner, spec.variant, spec.hparams, spec.overrides, spec.episodes) for spec in specs}
     if len(different) != 1 or specs[0].learner in (*REFERENCES, *PPO_LEARNERS):
@@ -253,13 +251,8 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     start = time.time()
     identities = [_start_run(spec) for spec in specs]
     config = specs[0].config()
-    arguments, n_envs, _ = constructor_arguments(specs[0].hyperparams())
-    by_seed = {spec.seed: spec for spec in specs}
-
-    def env_of(seed: int) -> VecEnv:
-        return _uav_vec_env(n_envs, config, seed, str(by_seed[seed].path / "monitor.csv"))
-
-    population = Population(GAXNetQMIX, env_of, seeds=list(by_seed), device="cpu", **arguments)
+    monitor_files = {spec.seed: str(spec.path / "monitor.csv") for spec in specs}
+    population = build_population(specs[0].hyperparams(), list(monitor_files), config, monitor_files)
     callbacks = [_EvaluationCallback(spec, config, lambda model: model, 1) for spec in specs]
     population.learn(specs[0].episodes * config.episode_length, callback=callbacks)
     wall_time = (time.time() - start) / len(specs)
@@ -343,6 +336,22 @@ def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVUR
 
     model = GAXNetQMIX(env=_uav_vec_env(n_envs, config, seed, monitor_file), seed=seed, device="cpu", **arguments)
     return model, lambda m: m
+
+
+def build_population(
+    params: dict[str, Any], seeds: list[int], config: UAVURLLCConfig, monitor_files: dict[int, str] | None = None
+):
+    """A value learner's :class:`~sb3_gaxnet.Population`, one replica per seed, each replica the model
+    :func:`build_learner` makes for its seed (``monitor_files``: a monitor file per seed)."""
+    from sb3_gaxnet import GAXNetQMIX, Population
+    from sb3_gaxnet.zoo import constructor_arguments
+
+    arguments, n_envs, _ = constructor_arguments(params)
+
+    def env_of(seed: int) -> VecEnv:
+        return _uav_vec_env(n_envs, config, seed, None if monitor_files is None else monitor_files[seed])
+
+    return Population(GAXNetQMIX, env_of, seeds=seeds, device="cpu", **arguments)
 
 
 def _uav_vec_env(n_envs: int, config: UAVURLLCConfig, seed: int, monitor_file: str | None) -> VecEnv:
