@@ -1,21 +1,39 @@
-"""QMIX with GAXNet's recommended learning rule (zoo_configs/gaxnet_qmix_tuned.yml without its policy, but with its
-parameter sharing; without the advantage learning the rule gained after this table was made) on the held-out seeds:
-the table qmix_with_gaxnet_rule.md. Run from the repository root: python docs/results/heldout/qmix_with_gaxnet_rule.py"""
+"""QMIX with GAXNet's previous recommended learning rule (study v2's trial 13 with the separation term: VDN, shared
+parameters with agent ids, shaping 3, one-step targets, gamma 1) on the held-out seeds: the table
+qmix_with_gaxnet_rule.md. The rule is written out here as the table's runs used it; GAXNet's recommendation has
+since become QMIX's own rule (zoo_configs/gaxnet_qmix_tuned.yml), so the two learners' rows of results.md now share
+one rule. Run from the repository root: python docs/results/heldout/qmix_with_gaxnet_rule.py"""
 
 from pathlib import Path
 
 from sb3_gaxnet.reproduce.reports import aggregate
 from sb3_gaxnet.reproduce.runs import RunSpec, run_one
-from sb3_gaxnet.zoo import load_hyperparams
 
-rule = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
-for key in ("policy", "n_timesteps", "advantage_coef"):  # the table predates GAXNet's advantage learning (0.2)
-    rule.pop(key, None)
-shared = rule.pop("policy_kwargs").get("share_parameters", False)
-rule["policy_kwargs"] = {**load_hyperparams("qmix_tuned", "UAVURLLC-v0")["policy_kwargs"], "share_parameters": shared}
-overrides = tuple(sorted(rule.items()))
+RULE = {
+    "n_envs": 8,
+    "buffer_size": 5000,
+    "learning_starts": 0,
+    "train_freq": [1, "episode"],
+    "max_grad_norm": 10,
+    "mixer": "vdn",
+    "gradient_steps": 8,
+    "gamma": 1.0,
+    "td_lambda": 0.0,
+    "tau": 1.0,
+    "target_update_interval": 200,
+    "learning_rate": 0.0024904137840501403,
+    "batch_size": 128,
+    "exploration_initial_eps": 0.3,
+    "exploration_final_eps": 0.05,
+    "exploration_fraction": 0.4,
+    "shaping_coef": 3.0,
+    "agent_td_coef": 0.0,  # the default then; QMIX's recommendation has 1 now
+    "prioritized_replay": False,
+    "env_kwargs": {"time_feature": True, "shaping_separation": 5.0},
+    "policy_kwargs": {"hidden_dim": 64, "last_action": True, "share_parameters": True},
+}
 specs = [
-    RunSpec("qmix", "paper", seed, 5000, 100, 20, 100, "benchmark_runs_qmix_gaxnet_rule", "tuned", overrides)
+    RunSpec("qmix", "paper", seed, 5000, 100, 20, 100, "benchmark_runs_qmix_gaxnet_rule", "tuned", tuple(sorted(RULE.items())))
     for seed in range(10, 15)
 ]
 if __name__ == "__main__":
