@@ -40,7 +40,6 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_gaxnet.common.buffers import EpisodeBatch
-from sb3_gaxnet.common.callbacks import declared_attribute
 from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX, LossCoefficients, Networks
 
 #: Constructor arguments that shape the batched update: every replica must have the same.
@@ -136,7 +135,7 @@ class Population:
                         f"the replicas of a population must agree on {', '.join(LOCKSTEP_ARGUMENTS)}"
                     )
             for name in SHARED_TERMS:
-                mine, theirs = _term(model, name), _term(first, name)
+                mine, theirs = model._term(name), first._term(name)
                 if not _same_term(mine, theirs):
                     raise ValueError(
                         f"replica {k} (seed {self.seeds[k]}) has the {name} {mine!r}, replica 0 {theirs!r}: the "
@@ -327,12 +326,6 @@ class Population:
         population._rng_states = [_capture_rng() for _ in population.seeds]
         population._check_lockstep()
         return population
-
-
-def _term(model: GAXNetQMIX, name: str) -> Any:
-    """The shaping potential or training cost a replica would use (given, else its env's; None if neither)."""
-    given = getattr(model, name)
-    return given if given is not None or model.env is None else declared_attribute(model.env, name)
 
 
 def _same_term(mine: Any, theirs: Any) -> bool:

@@ -249,7 +249,7 @@ def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=Non
     import torch
 
     from sb3_gaxnet.evaluation import evaluate
-    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner, build_population
+    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner, build_population, value_actor
     from uav_urllc import UAVURLLCConfig
 
     if population and learner in PPO_LEARNERS:
@@ -274,18 +274,14 @@ def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=Non
 
     if population:
         replicas = build_population(params, list(budget.seeds), config)
-        replicas.learn(timesteps, callback=[evaluations(i, model, _itself) for i, model in enumerate(replicas.models)])
-        return [final(model, _itself) for model in replicas.models]
+        replicas.learn(timesteps, callback=[evaluations(i, model, value_actor) for i, model in enumerate(replicas.models)])
+        return [final(model, value_actor) for model in replicas.models]
     finals = []
     for i, seed in enumerate(budget.seeds):
         model, actor = build_learner(learner, params, seed, config)
         model.learn(timesteps, callback=evaluations(i, model, actor))
         finals.append(final(model, actor))
     return finals
-
-
-def _itself(model):
-    return model
 
 
 def objective(trial, learner: str, budget: Budget, population: bool = False) -> float:

@@ -673,12 +673,17 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             )
         return term.per_agent(observations)
 
-    def _declared(self, name: str, coef: str) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
-        """The ``shaping_potential`` or ``training_cost`` given to the model, else the one its env declares."""
+    def _term(self, name: str) -> Callable[[dict[str, th.Tensor]], th.Tensor] | None:
+        """The ``shaping_potential`` or ``training_cost`` given to the model, else the one its env declares
+        (None if neither)."""
         given = getattr(self, name)
-        if given is not None:
+        if given is not None or self.env is None:
             return given
-        declared = None if self.env is None else declared_attribute(self.env, name)
+        return declared_attribute(self.env, name)
+
+    def _declared(self, name: str, coef: str) -> Callable[[dict[str, th.Tensor]], th.Tensor]:
+        """:meth:`_term`, which ``coef`` > 0 needs."""
+        declared = self._term(name)
         if declared is None:
             raise ValueError(
                 f"{coef} > 0 needs a {name}: pass {name}=..., or use an env that declares one (a {name} attribute)"

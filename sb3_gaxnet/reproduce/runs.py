@@ -253,7 +253,7 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     config = specs[0].config()
     monitor_files = {spec.seed: str(spec.path / "monitor.csv") for spec in specs}
     population = build_population(specs[0].hyperparams(), list(monitor_files), config, monitor_files)
-    callbacks = [_EvaluationCallback(spec, config, lambda model: model, 1) for spec in specs]
+    callbacks = [_EvaluationCallback(spec, config, value_actor, 1) for spec in specs]
     population.learn(specs[0].episodes * config.episode_length, callback=callbacks)
     wall_time = (time.time() - start) / len(specs)
     summaries = []
@@ -335,7 +335,12 @@ def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVUR
     from sb3_gaxnet import GAXNetQMIX
 
     model = GAXNetQMIX(env=_uav_vec_env(n_envs, config, seed, monitor_file), seed=seed, device="cpu", **arguments)
-    return model, lambda m: m
+    return model, value_actor
+
+
+def value_actor(model):
+    """A value learner's joint-env actor: the model itself (its ``predict`` takes the joint observations)."""
+    return model
 
 
 def build_population(
