@@ -240,9 +240,9 @@ class Population:
         from torch.func import functional_call, vmap
 
         template = models[0]
-        owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
+        owners = {"q": "q_net", "mixer": "mixer_net", "target_mixer": "mixer_net_target"}
         modules = {role: getattr(template, owner) for role, owner in owners.items()}
-        modules["q"], modules["target_q"] = _Unroll(modules["q"]), _Unroll(modules["target_q"])
+        modules["q"] = _Unroll(modules["q"])
         # parameters stacked over replicas, under the names functional_call expects (the wrapper's, which
         # list the same parameters in the same order); buffers (index tables, agent ids) are the same for
         # all replicas and stay unbatched
@@ -258,6 +258,9 @@ class Population:
         buffers = {role: dict(modules[role].named_buffers()) for role in modules}
         steps = max(batch.actions.shape[1] for batch in batches)
         batch_tensors = _stack_batches(batches, steps)
+        # each replica's target unroll is mostly kept from earlier updates (GAXNetQMIX._target_q), so it is
+        # computed per replica, outside the mapped loss
+        target_q = th.stack([_pad(model._target_q(batch), steps + 1) for model, batch in zip(models, batches)])
         # a coefficient the replicas share stays a float (and gates its term as for one model); one they
         # differ in rides along the replica axis
         values = {name: [getattr(model, name) for model in models] for name in PER_REPLICA_COEFFICIENTS}
@@ -273,6 +276,7 @@ class Population:
             params: dict[str, dict[str, th.Tensor]],
             targets: dict[str, dict[str, th.Tensor]],
             tensors: dict[str, Any],
+            all_target_q: th.Tensor,
             coefficients: dict[str, th.Tensor],
         ):
             def call(role, *args):
@@ -280,19 +284,18 @@ class Population:
 
             networks = Networks(
                 lambda obs, actions: call("q", obs, actions),
-                lambda obs, actions: call("target_q", obs, actions),
                 lambda qs, state: call("mixer", qs, state),
                 lambda qs, state: call("target_mixer", qs, state),
             )
             batch = EpisodeBatch(**tensors)
             value, td_error, q_tot, target_values = template._td_loss(
-                batch, networks, LossCoefficients(**shared, **coefficients)
+                batch, all_target_q, networks, LossCoefficients(**shared, **coefficients)
             )
             return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
 
         trained = {role: {n: p.requires_grad_(True) for n, p in stacked[role].items()} for role in ("q", "mixer")}
-        frozen = {role: stacked[role] for role in ("target_q", "target_mixer")}
-        loss_values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors, varying)
+        frozen = {"target_mixer": stacked["target_mixer"]}
+        loss_values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors, target_q, varying)
         leaves = [*trained["q"].values(), *trained["mixer"].values()]
         flat = th.autograd.grad(loss_values.sum(), leaves)
         return list(flat), losses, tuple(parts)
@@ -341,17 +344,19 @@ def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:
     """The replicas' batches as one batch with a replica axis first, each padded to ``steps`` steps (padding
     is masked out of the loss and, the unroll being causal, changes no real step)."""
 
-    def pad(tensor: th.Tensor, length: int) -> th.Tensor:
-        missing = length - tensor.shape[1]
-        if missing == 0:
-            return tensor
-        return th.cat([tensor, tensor.new_zeros((tensor.shape[0], missing, *tensor.shape[2:]))], dim=1)
-
-    observations = {key: th.stack([pad(b.observations[key], steps + 1) for b in batches]) for key in batches[0].observations}
+    observations = {key: th.stack([_pad(b.observations[key], steps + 1) for b in batches]) for key in batches[0].observations}
     tensors: dict[str, Any] = {"observations": observations}
     for field in ("actions", "rewards", "terminated", "mask", "agent_rewards"):  # per step (agent rewards optional)
         if getattr(batches[0], field) is not None:
-            tensors[field] = th.stack([pad(getattr(b, field), steps) for b in batches])
+            tensors[field] = th.stack([_pad(getattr(b, field), steps) for b in batches])
     if batches[0].weights is not None:
         tensors["weights"] = th.stack([b.weights for b in batches])
     return tensors
+
+
+def _pad(tensor: th.Tensor, length: int) -> th.Tensor:
+    """``(B, T, ...)`` padded with zeros to ``(B, length, ...)``."""
+    missing = length - tensor.shape[1]
+    if missing == 0:
+        return tensor
+    return th.cat([tensor, tensor.new_zeros((tensor.shape[0], missing, *tensor.shape[2:]))], dim=1)

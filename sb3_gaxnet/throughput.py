@@ -7,9 +7,11 @@ numbers with the machine. Nothing here is a test: run it by hand.
   the batched core at B = 1, 64, 1024 (actions, step, observations), the batched SB3 ``VecEnv``
   (with its per-environment info dicts), and a Python loop over 1024 single envs for the ratio;
 * training: environment steps per second while training and updates per second at the paper's
-  batch of 64 episodes, with 1 and 16 batched envs, for each policy, with the FLOPs of one update
+  batch of 64 episodes, with 1 and 16 batched envs, for each policy, with the FLOPs of one whole update
   (torch's ``FlopCounterMode``) and the achieved GFLOP/s against a dense 512 x 512 matmul measured in
-  the same run; inference latency of one agent's decision (batch 1, decentralised);
+  the same run; the mean update of a training run with the default settings, where the target network's
+  values of most episodes are kept from earlier updates; inference latency of one agent's decision
+  (batch 1, decentralised);
 * the cost of one GAXNet update against the batch of episodes (1 to 320), the bound on what training
   several replicas as one batched computation can save here, and the wall time of populations of
   R = 1, 2, 5, 10 GAXNet replicas (:class:`sb3_gaxnet.Population`) relative to a single model;
@@ -152,6 +154,8 @@ def bench_training(seconds: float) -> dict[str, float]:
             model.train(1, 64)
             return 1
 
+        # the whole update: the target network unrolled over the batch too (nothing kept from earlier updates)
+        model._target_cache.max_bytes = 0
         rate = _rate(update, seconds)
         flops = _flops(update)
         results[f"{policy}: updates/s (batch 64 episodes)"] = rate
@@ -160,6 +164,11 @@ def bench_training(seconds: float) -> dict[str, float]:
         results[f"{policy}: achieved GFLOP/s"] = flops * rate / 1e9
         peak = results["dense matmul peak [GFLOP/s]"]
         results[f"{policy}: update time / matmul-peak time of its FLOPs"] = peak / (flops * rate / 1e9)
+        in_training = update_in_training(policy)
+        results[f"{policy}: ms per update in training (target values kept)"] = in_training
+        results[f"{policy}: update in training / matmul-peak time of the whole update's FLOPs"] = (
+            in_training / 1000.0 / (flops / 1e9 / peak)
+        )
         agents = decentralized_agents(model.policy)
         obs = {key: value[0] for key, value in model.env.reset().items()}
         local = local_observation(obs, 0)
@@ -172,6 +181,28 @@ def bench_training(seconds: float) -> dict[str, float]:
     return results
 
 
+def update_in_training(policy: str, stored: int = 2000, episodes: int = 100) -> float:
+    """ms per update of a training run with the default settings once the replay holds ``stored`` episodes (one
+    episode and one update of 64 per iteration, a target update every 200 episodes): an update then unrolls the
+    target network only over the episodes that no update since the last target update has drawn."""
+    from sb3_gaxnet import GAXNetQMIX
+    from uav_urllc import make_uav_vec_env
+
+    model = GAXNetQMIX(policy, make_uav_vec_env(1, seed=0), learning_starts=20 * stored, seed=0, device="cpu")
+    model.learn(20 * stored)  # random episodes into the replay, no update yet
+    model.learn(20 * 10, reset_num_timesteps=False)  # warm-up
+    spent, train = [], model.train
+
+    def timed_train(*args, **kwargs) -> None:
+        start = time.perf_counter()
+        train(*args, **kwargs)
+        spent.append(time.perf_counter() - start)
+
+    model.train = timed_train
+    model.learn(20 * episodes, reset_num_timesteps=False)
+    return 1000.0 * sum(spent) / len(spent)
+
+
 def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320)) -> dict[str, float]:
     """ms per GAXNet update against the batch of episodes: what a population of R replicas trained as one
     batched computation could at best save on this machine (R replicas at batch 64 are one update at
@@ -182,6 +213,7 @@ def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320
     env = make_uav_vec_env(16, seed=0)
     model = GAXNetQMIX("GAXNetPolicy", env, buffer_size=5000, learning_starts=10**9, seed=0, device="cpu")
     model.learn(20 * max(batches))  # fill the buffer; no update before learning_starts
+    model._target_cache.max_bytes = 0  # whole updates (the same batches again would find their target values kept)
     results = {}
     for batch in batches:
 

@@ -21,6 +21,8 @@ print(sb3_gaxnet.__file__)
 for policy in ("GAXNetPolicy", "AttentionPolicy", "RNNPolicy"):
     model = GAXNetQMIX(policy, make_uav_vec_env(8, seed=0), batch_size=64, buffer_size=5000, seed=0, device="cpu")
     model.learn(64 * 20 + 20 * 8)  # 72 episodes: the replay holds a batch
+    if hasattr(model, "_target_cache"):  # whole updates: repeated batches would find their target values kept
+        model._target_cache.max_bytes = 0
     for _ in range(5):
         model.train(1, 64)
     start, n = time.perf_counter(), 40

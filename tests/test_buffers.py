@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+import torch as th
 from gymnasium import spaces
+from torch import nn
 
-from sb3_gaxnet.common.buffers import EpisodeReplayBuffer
+from sb3_gaxnet.common.buffers import EpisodeReplayBuffer, EpisodeValueCache
 
 OBS_SPACE = spaces.Dict({"own": spaces.Box(-1, 1, (2, 3)), "state": spaces.Box(-1, 1, (4,))})
 ACT_SPACE = spaces.MultiDiscrete([5, 5])
@@ -142,3 +144,57 @@ def test_own_views_are_checked():
         buffer.add(obs, obs, np.zeros((2, 3)), np.ones(2), np.zeros(2), np.zeros(2, bool))
     with pytest.raises(ValueError, match=r"own_views must be among \('others', 'state'\), got \['observable'\]"):
         EpisodeReplayBuffer(4, JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), 3, own_views=("observable",))
+
+
+class _CountingNetwork(nn.Module):
+    """A stand-in for the target network: Q = weight * (sum of own features), counting the episodes it unrolls."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(th.ones(5))
+        self.unrolled = 0
+
+    def unroll(self, observations, actions):
+        self.unrolled += len(actions)
+        return observations["own"].sum(-1, keepdim=True) * self.weight  # (B, T + 1, N, 5)
+
+
+def test_value_cache_runs_the_network_only_on_episodes_it_has_not_seen_since_a_change():
+    buffer = EpisodeReplayBuffer(6, OBS_SPACE, ACT_SPACE, max_episode_steps=3, n_envs=2)
+    for k in range(2):
+        _fill(buffer, 2, [3, 3], first_value=10.0 * k)
+    network, cache = _CountingNetwork(), EpisodeValueCache()
+
+    def check(index):
+        batch = buffer._batch(np.asarray(index))
+        th.testing.assert_close(cache.unroll(network, buffer, batch), network.unroll(batch.observations, batch.actions))
+        network.unrolled -= len(index)  # the reference unroll above
+
+    check([0, 1, 2])
+    assert network.unrolled == 3
+    check([2, 1, 3])  # only slot 3 is new
+    assert network.unrolled == 4
+    with th.no_grad():
+        network.weight.mul_(2.0)  # a target update: everything kept is stale
+    check([0, 3])
+    assert network.unrolled == 6
+    _fill(buffer, 2, [3, 3], first_value=100.0)  # into slots 4 and 5, then the next into 0 and 1
+    _fill(buffer, 2, [3, 3], first_value=200.0)
+    check([0, 3, 1])  # slots 0 and 1 hold other episodes now; slot 3 is kept
+    assert network.unrolled == 8
+
+
+def test_value_cache_keeps_nothing_above_its_size_limit_or_for_batches_not_from_the_buffer():
+    buffer = EpisodeReplayBuffer(4, OBS_SPACE, ACT_SPACE, max_episode_steps=3, n_envs=2)
+    _fill(buffer, 2, [3, 3])
+    network, cache = _CountingNetwork(), EpisodeValueCache()
+    cache.max_bytes = 0
+    batch = buffer.sample(2)
+    expected = network.unroll(batch.observations, batch.actions)
+    for _ in range(2):
+        th.testing.assert_close(cache.unroll(network, buffer, batch), expected)
+    assert network.unrolled == 2 + 2 * 2  # every call unrolls its whole batch
+    cache = EpisodeValueCache()
+    for _ in range(2):
+        th.testing.assert_close(cache.unroll(network, buffer, batch._replace(indices=None)), expected)
+    assert network.unrolled == 2 + 4 * 2

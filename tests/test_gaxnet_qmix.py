@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_gaxnet  # noqa: F401
 from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.common.buffers import EpisodeValueCache
 from sb3_gaxnet.common.spaces import pair_transpose_index
 from sb3_gaxnet.gaxnet_qmix.type_aliases import AttentionState
 from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
@@ -101,6 +102,29 @@ def test_every_policy_and_mixer_learns_a_few_hundred_steps(policy, mixer, n_envs
     # the target network followed (hard copies every 2 episodes)
     th.testing.assert_close(
         dict(model.q_net_target.named_parameters()), dict(model.q_net.named_parameters()), atol=0.1, rtol=0
+    )
+
+
+@pytest.mark.parametrize("options", [{}, {"tau": 0.5, "target_update_interval": 3, "prioritized_replay": True}])
+def test_kept_target_values_change_no_update(options):
+    # the target network's Q-values of an episode are kept between target updates (EpisodeValueCache); a run
+    # that keeps none (a size limit of 0) must end with the same weights
+    options = {"target_update_interval": 5, "buffer_size": 12, "gradient_steps": 4, **options}
+    models, unrolled = [], []  # the models, and how many episodes each unrolled its target network over
+    for max_bytes in (EpisodeValueCache.max_bytes, 0):
+        model = _small_model("GAXNetPolicy", **options)  # built and trained in turn: the same random streams
+        model._target_cache.max_bytes = max_bytes
+        episodes, unroll = [], model.q_net_target.unroll
+        model.q_net_target.unroll = lambda obs, actions, episodes=episodes, unroll=unroll: (
+            episodes.append(len(actions)) or unroll(obs, actions)
+        )
+        model.learn(600)  # 30 episodes: the buffer of 12 wraps, several target updates
+        models.append(model)
+        unrolled.append(sum(episodes))
+    assert models[0]._n_updates == models[1]._n_updates > 40
+    assert unrolled[1] == models[1]._n_updates * 4 and unrolled[0] < 0.5 * unrolled[1]  # most were kept
+    th.testing.assert_close(
+        dict(models[0].q_net.named_parameters()), dict(models[1].q_net.named_parameters()), atol=1e-5, rtol=1e-4
     )
 
 

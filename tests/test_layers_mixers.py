@@ -3,7 +3,7 @@
 import pytest
 import torch as th
 
-from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, keep_agents_
+from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, keep_agents_, side_by_side
 from sb3_gaxnet.common.mixers import IndependentMixer, QMixer, VDNMixer, make_mixer
 
 
@@ -23,6 +23,22 @@ def test_shared_agent_linear_uses_one_set_of_weights():
     x = th.randn(2, 3, 5)
     assert layer.weight.shape == (1, 5, 4)
     th.testing.assert_close(layer(x), x @ layer.weight[0] + layer.bias[0])
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_side_by_side_layers_equal_each_layer_and_its_gradients(share):
+    th.manual_seed(0)
+    layers = (AgentLinear(3, 5, 4, share), AgentLinear(3, 5, 2, share))
+    x = th.randn(3, 7, 2, 5, requires_grad=True)
+    outputs = side_by_side(layers, x)
+    g = [th.randn_like(y) for y in outputs]
+    grads = th.autograd.grad(sum((y * gy).sum() for y, gy in zip(outputs, g)), [x, *layers[0].parameters()])
+    references = [layer(x) for layer in layers]
+    reference_grads = th.autograd.grad(sum((y * gy).sum() for y, gy in zip(references, g)), [x, *layers[0].parameters()])
+    for y, reference in zip(outputs, references):
+        th.testing.assert_close(y, reference)
+    for grad, reference in zip(grads, reference_grads):
+        th.testing.assert_close(grad, reference)
 
 
 def test_agent_gru_cell_matches_torch_gru_cell():

@@ -262,9 +262,9 @@ def test_per_agent_shaping_adds_gamma_phi_n_next_minus_phi_n():
 def test_the_per_agent_td_loss_adds_beta_times_each_agents_squared_error(mixer):
     beta, model = 0.5, _collected(0.0, agent_td_coef=0.5, mixer=mixer, td_lambda=0.6, gamma=0.95)
     batch = model.replay_buffer.sample(4)
-    loss = model._td_loss(batch)[0]
+    loss = model._td_loss(batch, model._target_q(batch))[0]
     model.agent_td_coef = 0.0
-    team_loss = model._td_loss(batch)[0]
+    team_loss = model._td_loss(batch, model._target_q(batch))[0]
     with th.no_grad():
         q = model.q_net.unroll(batch.observations, batch.actions)
         q_taken = q[:, :-1].gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from torch import nn
 
 from uav_urllc.spaces import other_agents
 
@@ -86,6 +88,7 @@ class EpisodeReplayBuffer:
         self.terminated = np.zeros((buffer_size, steps), np.float32)
         self.agent_rewards = np.zeros((buffer_size, steps, self.n_agents), np.float32) if agent_rewards else None
         self.lengths = np.zeros(buffer_size, np.int64)
+        self.writes = np.zeros(buffer_size, np.int64)  #: how many episodes each slot has held (see EpisodeValueCache)
         self.pos, self.full = 0, False
         # Episodes in progress, one per environment.
         self._obs = {key: np.zeros((n_envs, steps + 1, *shape), np.float32) for key, shape in stored.items()}
@@ -110,8 +113,9 @@ class EpisodeReplayBuffer:
         return same and (self.agent_rewards is not None or not agent_rewards)
 
     def __setstate__(self, state: dict) -> None:
-        """Unpickle, also a buffer saved before it could store agent rewards."""
-        self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, **state})
+        """Unpickle, also a buffer saved before it could store agent rewards or counted its writes."""
+        writes = np.ones(len(state["lengths"]), np.int64)
+        self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, "writes": writes, **state})
 
     def _check_views(self, obs: dict[str, np.ndarray]) -> None:
         """Raise if an observation declared a view of ``own`` is not one (the env's ``own_views`` is wrong)."""
@@ -199,6 +203,7 @@ class EpisodeReplayBuffer:
         if self.agent_rewards is not None:
             self.agent_rewards[slots] = self._agent_rewards[envs] * keep[..., None]
         self.lengths[slots] = lengths
+        self.writes[slots] += 1
         self._t[envs] = 0
         self.full = self.full or self.pos + envs.size >= self.buffer_size
         self.pos = (self.pos + envs.size) % self.buffer_size
@@ -285,3 +290,60 @@ class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
             raise ValueError(f"need one finite priority per index, got {priorities} for {indices}")
         self.priorities[indices] = priorities
         self.max_priority = max(self.max_priority, float(priorities.max()))
+
+
+class EpisodeValueCache:
+    """What a network that changes rarely (the target network) computes from stored episodes, kept per buffer
+    slot and reused while neither the network nor the slot's episode changes.
+
+    Between two target updates the target network is fixed, and a batch's episodes are mostly episodes an
+    earlier batch already drew: :meth:`unroll` runs the network only over the episodes of a batch it has not
+    seen since the network last changed (about a fifth of them with this package's settings) and gathers the
+    rest. An entry is valid while the slot's write count (:attr:`EpisodeReplayBuffer.writes`) and the
+    network's parameters (compared whole with those it was computed with, so that any change counts: a
+    target update, ``load_state_dict``, an edit by hand) are unchanged. Above :attr:`max_bytes` (a large buffer
+    of many agents) nothing is kept and every call runs the network.
+    """
+
+    max_bytes = 256 * 2**20
+
+    def __init__(self) -> None:
+        self._values: th.Tensor | None = None  # (buffer_size, T + 1, ...) for each slot
+        self._writes: np.ndarray | None = None  # the slot's write count when its entry was computed (-1: none)
+        self._buffer: EpisodeReplayBuffer | None = None
+        self._weights: th.Tensor | None = None  # the network's parameters, flat, when the entries were computed
+
+    def unroll(self, network: nn.Module, buffer: EpisodeReplayBuffer, batch: EpisodeBatch) -> th.Tensor:
+        """``network.unroll(batch.observations, batch.actions)``, from the kept entries where they are valid."""
+        obs, actions, index = batch.observations, batch.actions, batch.indices
+        if index is None:  # not a batch of the buffer's episodes
+            return network.unroll(obs, actions)
+        weights = th.cat([parameter.detach().reshape(-1) for parameter in network.parameters()])
+        if self._buffer is not buffer or self._weights is None or not th.equal(weights, self._weights):
+            # another buffer or other weights (a target update): nothing kept is valid
+            self._buffer, self._weights = buffer, weights
+            self._writes = np.full(buffer.buffer_size, -1, np.int64)
+        stale = np.flatnonzero(self._writes[index] != buffer.writes[index])
+        if stale.size == len(index):
+            computed = network.unroll(obs, actions)
+        elif stale.size:
+            rows = th.as_tensor(stale, device=actions.device)
+            computed = network.unroll({key: value[rows] for key, value in obs.items()}, actions[rows])
+        if stale.size:
+            if not self._room(buffer, computed):
+                self._weights = None  # so that every call runs the network (and this one ran the whole batch)
+                return computed
+            self._values[th.as_tensor(index[stale], device=actions.device), : computed.shape[1]] = computed
+            self._writes[index[stale]] = buffer.writes[index[stale]]
+        return self._values[th.as_tensor(index, device=actions.device), : actions.shape[1] + 1]
+
+    def _room(self, buffer: EpisodeReplayBuffer, computed: th.Tensor) -> bool:
+        """Whether there is room for an entry per slot shaped like ``computed``'s (made on first use)."""
+        shape = (buffer.buffer_size, buffer.max_episode_steps + 1, *computed.shape[2:])
+        values = self._values
+        if values is None or values.shape != shape or values.dtype != computed.dtype or values.device != computed.device:
+            if math.prod(shape) * computed.element_size() > self.max_bytes:
+                self._values = None
+                return False
+            self._values = computed.new_zeros(shape)
+        return True

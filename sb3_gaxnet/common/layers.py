@@ -42,12 +42,7 @@ class AgentLinear(nn.Module):
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         """``(N, *rest, in) -> (N, *rest, out)``."""
-        if self.shared:
-            return x @ self.weight[0] + self.bias[0]
-        n_agents, rest = x.shape[0], x.shape[1:-1]
-        x_agents = x.reshape(n_agents, -1, self.in_features)  # agent n's rows are one matrix of a single bmm
-        y = th.baddbmm(self.bias[:, None, :], x_agents, self.weight)
-        return y.reshape(n_agents, *rest, self.out_features)
+        return agent_linear(x, self.weight, self.bias)
 
     def keep_agents_(self, agent_ids: list[int]) -> None:
         """Keep only the weights of ``agent_ids`` (in place), so the layer runs just those agents."""
@@ -57,6 +52,25 @@ class AgentLinear(nn.Module):
 
     def extra_repr(self) -> str:
         return f"groups={self.weight.shape[0]}, in_features={self.in_features}, out_features={self.out_features}"
+
+
+def agent_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
+    """``y[n] = x[n] @ weight[n] + bias[n]`` for ``x (N, *rest, in)``, ``weight (G, in, out)``, ``bias (G, out)``,
+    G = N or 1 (shared)."""
+    if weight.shape[0] == 1:
+        return x @ weight[0] + bias[0]
+    n_agents, rest = x.shape[0], x.shape[1:-1]
+    x_agents = x.reshape(n_agents, -1, weight.shape[1])  # agent n's rows are one matrix of a single bmm
+    y = th.baddbmm(bias[:, None, :], x_agents, weight)
+    return y.reshape(n_agents, *rest, weight.shape[2])
+
+
+def side_by_side(layers: tuple[AgentLinear, ...], x: th.Tensor) -> tuple[th.Tensor, ...]:
+    """``tuple(layer(x) for layer in layers)`` as one product: the layers' weights side by side, so that the
+    (large) input is read once, forward and backward, and its gradient needs no sum over the layers."""
+    weight = th.cat([layer.weight for layer in layers], dim=-1)
+    bias = th.cat([layer.bias for layer in layers], dim=-1)
+    return agent_linear(x, weight, bias).split([layer.out_features for layer in layers], dim=-1)
 
 
 class AgentGRUCell(nn.Module):

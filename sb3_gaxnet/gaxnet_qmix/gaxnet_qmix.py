@@ -25,7 +25,12 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Rollout
 from stable_baselines3.common.utils import LinearSchedule, polyak_update, should_collect_more_steps
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_gaxnet.common.buffers import EpisodeBatch, EpisodeReplayBuffer, PrioritizedEpisodeReplayBuffer
+from sb3_gaxnet.common.buffers import (
+    EpisodeBatch,
+    EpisodeReplayBuffer,
+    EpisodeValueCache,
+    PrioritizedEpisodeReplayBuffer,
+)
 from sb3_gaxnet.common.callbacks import declared_attribute, declared_callbacks
 from sb3_gaxnet.common.mixers import MIXERS
 from sb3_gaxnet.common.save_util import atomic_save
@@ -36,11 +41,10 @@ SelfGAXNetQMIX = TypeVar("SelfGAXNetQMIX", bound="GAXNetQMIX")
 
 
 class Networks(NamedTuple):
-    """What the loss calls: the online and target unrolls and mixers (the model's own, or functional
-    stand-ins with other parameters)."""
+    """What the loss calls: the online unroll and the online and target mixers (the model's own, or functional
+    stand-ins with other parameters). The target network's unroll comes in precomputed (:meth:`GAXNetQMIX._target_q`)."""
 
     unroll: Callable[[dict[str, th.Tensor], th.Tensor], th.Tensor]
-    target_unroll: Callable[[dict[str, th.Tensor], th.Tensor], th.Tensor]
     mixer: Callable[[th.Tensor, th.Tensor], th.Tensor]
     target_mixer: Callable[[th.Tensor, th.Tensor], th.Tensor]
 
@@ -334,6 +338,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             self.replay_buffer = self._make_replay_buffer()
         self._convert_train_freq()
         self._create_aliases()
+        self._target_cache = EpisodeValueCache()
         self.exploration_schedule = LinearSchedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
@@ -567,27 +572,35 @@ class GAXNetQMIX(OffPolicyAlgorithm):
 
         :return: the loss, its statistics, and each episode's mean absolute TD error (its new priority)
         """
-        loss, td_error, q_tot, targets = self._td_loss(batch)
+        loss, td_error, q_tot, targets = self._td_loss(batch, self._target_q(batch))
         return loss, *self._loss_statistics(batch, td_error, q_tot, targets)
+
+    def _target_q(self, batch: EpisodeBatch) -> th.Tensor:
+        """The target network's Q-values of the batch's episodes, ``(B, T+1, N, A)``. The target network changes
+        only at target updates, so each episode's are computed once in between and kept (``EpisodeValueCache``)."""
+        with th.no_grad():
+            return self._target_cache.unroll(self.q_net_target, self.replay_buffer, batch)
 
     def _loss_coefficients(self) -> LossCoefficients:
         return LossCoefficients(self.gamma, self.td_lambda, self.shaping_coef, self.cost_coef, self.advantage_coef)
 
     def _td_loss(
-        self, batch: EpisodeBatch, networks: Networks | None = None, coefficients: LossCoefficients | None = None
+        self,
+        batch: EpisodeBatch,
+        all_target_q: th.Tensor,
+        networks: Networks | None = None,
+        coefficients: LossCoefficients | None = None,
     ) -> tuple[th.Tensor, ...]:
-        """The loss and its parts (masked TD error, mixed value, targets), tensor operations only, so that
+        """The loss and its parts (masked TD error, mixed value, targets) given the target network's Q-values of
+        the batch (``(B, T+1, N, A)``, :meth:`_target_q`), tensor operations only, so that
         :class:`sb3_gaxnet.Population` can map it over replicas; ``networks`` and ``coefficients`` default to
         the model's own."""
         c = coefficients or self._loss_coefficients()
-        unroll, target_unroll, mixer, target_mixer = networks or Networks(
-            self.q_net.unroll, self.q_net_target.unroll, self.mixer_net, self.mixer_net_target
-        )
+        unroll, mixer, target_mixer = networks or Networks(self.q_net.unroll, self.mixer_net, self.mixer_net_target)
         obs, actions = batch.observations, batch.actions
         q = unroll(obs, actions)  # (B, T+1, N, A)
         q_taken = q[:, :-1].gather(-1, actions.unsqueeze(-1)).squeeze(-1)  # (B, T, N)
         with th.no_grad():
-            all_target_q = target_unroll(obs, actions)  # (B, T+1, N, A)
             available = obs["action_mask"] > 0 if "action_mask" in obs else None
             target_q = all_target_q[:, 1:]
             chooser = q.detach()[:, 1:] if self.double_q else target_q
@@ -728,6 +741,7 @@ class GAXNetQMIX(OffPolicyAlgorithm):
             "mixer_net",
             "mixer_net_target",
             "_rnn_state",
+            "_target_cache",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -24,7 +24,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, gru_update, keep_agents_
+from sb3_gaxnet.common.layers import AgentGRUCell, AgentLinear, gru_update, keep_agents_, side_by_side
 from sb3_gaxnet.common.mixers import make_mixer
 from sb3_gaxnet.common.spaces import JointSpaces, pair_transpose_index
 from sb3_gaxnet.gaxnet_qmix.type_aliases import AgentState, AttentionState, RNNState
@@ -230,9 +230,9 @@ class AttentionQNetwork(MultiAgentQNetwork):
         h_own = F.relu(self.f_own(own))
         pairs = th.cat([own.unsqueeze(-2).expand(*observable.shape, -1), obs["others"], observable.unsqueeze(-1)], -1)
         h_pairs = F.relu(self.f_oth(pairs))
-        query, keys = self.l_q(h_own), self.l_k(h_pairs)
-        logits = (keys * query.unsqueeze(-2)).sum(dim=-1) / math.sqrt(self.attention_dim)  # q_n . k_{n,m}
-        return h_own, self.l_v(h_pairs), masked_softmax(logits, observable)
+        keys, values = side_by_side((self.l_k, self.l_v), h_pairs)
+        logits = (keys * self.l_q(h_own).unsqueeze(-2)).sum(dim=-1) / math.sqrt(self.attention_dim)  # q_n . k_{n,m}
+        return h_own, values, masked_softmax(logits, observable)
 
     def _sr_step(self, sr_gates: th.Tensor, observable: th.Tensor, received: th.Tensor) -> th.Tensor:
         """Step 4 of one slot, agent-major ``(n, B, N-1)``: wbar_n = GRUCell_n(input w_n, hidden r_n), zero
@@ -451,10 +451,10 @@ class MultiAgentQPolicy(BasePolicy):
         if not vectorized and own.shape != own_shape:
             raise ValueError(f"observation 'own' has shape {own.shape}; expected {own_shape} or (n_envs, *{own_shape})")
         batch = own.shape[0] if vectorized else 1
-        tensors = {}
+        tensors, device = {}, self.device
         for key, value in observation.items():
             array = np.asarray(value, dtype=np.float32).reshape((batch, *self.observation_space[key].shape))
-            tensors[key] = th.as_tensor(array, device=self.device)
+            tensors[key] = th.as_tensor(array, device=device)
         return tensors, vectorized
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = True) -> th.Tensor:
@@ -508,22 +508,26 @@ class MultiAgentQPolicy(BasePolicy):
         exploration_rate: float,
     ) -> tuple[np.ndarray, AgentState, Extras]:
         """One step of every agent: numpy actions and state, and the network's extras as tensors."""
-        self.set_training_mode(False)
+        if self.training:  # (switching every module, every step, costs more than the network's step)
+            self.set_training_mode(False)
+        device = self.device
         obs_tensor, vectorized = self.obs_to_tensor(observation)
         batch = obs_tensor["own"].shape[0]
         if state is None:
             state = self.initial_state(batch)
-        state_tensor = self.q_net.state_class._make(th.as_tensor(s, device=self.device) for s in state)
+        state_tensor = self.q_net.state_class._make(th.as_tensor(s, device=device) for s in state)
         if episode_start is not None:
-            keep = 1.0 - th.as_tensor(np.asarray(episode_start, dtype=np.float32), device=self.device).reshape(-1, 1, 1)
+            keep = 1.0 - th.as_tensor(np.asarray(episode_start, dtype=np.float32), device=device).reshape(-1, 1, 1)
             state_tensor = self.q_net.state_class._make(s * keep for s in state_tensor)
         with th.no_grad():
             q, state_tensor, extras = self.q_net(obs_tensor, state_tensor)
             actions = self.greedy(q, obs_tensor)
             if exploration_rate > 0:
-                available = obs_tensor.get("action_mask", th.ones_like(q))
-                random_actions = th.distributions.Categorical(probs=available.clamp(min=0)).sample()
-                explore = th.rand(actions.shape, device=self.device) < exploration_rate
+                # a uniformly random available action per agent: what Categorical(probs=available).sample() draws
+                available = obs_tensor.get("action_mask", th.ones_like(q)).clamp(min=0)
+                probs = (available / available.sum(dim=-1, keepdim=True)).reshape(-1, q.shape[-1])
+                random_actions = th.multinomial(probs, 1, True).reshape(actions.shape)
+                explore = th.rand(actions.shape, device=device) < exploration_rate
                 actions = th.where(explore, random_actions, actions)
             state_tensor = self.q_net.observe_actions(state_tensor, actions)
         actions_np = actions.cpu().numpy()
