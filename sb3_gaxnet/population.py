@@ -12,10 +12,11 @@ process, every gradient step of all of them one batched computation.
 Each replica is a normal model with its own seed, environments, episode replay, sampling stream, ε schedule,
 target updates, gradient clipping, optimiser state and logs; replica k computes what a model made with seed k
 alone computes (tested, to float tolerance). What is shared is the update: the parameters of all replicas are
-stacked on a replica axis, the loss (both unrolls, both mixers, the targets) is mapped over it with
+stacked on a replica axis, the loss (the online unroll, both mixers, the targets) is mapped over it with
 ``torch.func.vmap``, so each operation runs once for all replicas, and autograd differentiates the sum of the
-replicas' losses (each replica's parameters only reach its own loss). Acting stays per replica (it
-is a few per cent of a run).
+replicas' losses (each replica's parameters only reach its own loss). The target network's Q-values come from
+each replica's own store of them (kept between target updates, so that only a fifth or so of a batch needs its
+target unroll) and enter the mapped loss as a tensor. Acting stays per replica.
 
 Whether that saves time depends on the device. On a CPU core hardly: the update is already
 compute-bound at batch 64, and 5 replicas take about 4.5 times one model (``make bench``), a tenth less than

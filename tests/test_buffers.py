@@ -1,5 +1,7 @@
 """The episode replay buffer."""
 
+import pickle
+
 import numpy as np
 import pytest
 import torch as th
@@ -182,6 +184,9 @@ def test_value_cache_runs_the_network_only_on_episodes_it_has_not_seen_since_a_c
     _fill(buffer, 2, [3, 3], first_value=200.0)
     check([0, 3, 1])  # slots 0 and 1 hold other episodes now; slot 3 is kept
     assert network.unrolled == 8
+    cache = pickle.loads(pickle.dumps(cache))  # a copy keeps nothing (and holds no reference to the buffer)
+    check([3])
+    assert network.unrolled == 9
 
 
 def test_value_cache_keeps_nothing_above_its_size_limit_or_for_batches_not_from_the_buffer():

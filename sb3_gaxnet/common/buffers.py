@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 from typing import NamedTuple
 
 import numpy as np
@@ -310,8 +311,14 @@ class EpisodeValueCache:
     def __init__(self) -> None:
         self._values: th.Tensor | None = None  # (buffer_size, T + 1, ...) for each slot
         self._writes: np.ndarray | None = None  # the slot's write count when its entry was computed (-1: none)
-        self._buffer: EpisodeReplayBuffer | None = None
+        self._buffer: weakref.ref | None = None
         self._weights: th.Tensor | None = None  # the network's parameters, flat, when the entries were computed
+
+    def __getstate__(self) -> dict:
+        return {}  # nothing kept survives a copy or a pickle: it is rebuilt from the next batches
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__()
 
     def unroll(self, network: nn.Module, buffer: EpisodeReplayBuffer, batch: EpisodeBatch) -> th.Tensor:
         """``network.unroll(batch.observations, batch.actions)``, from the kept entries where they are valid."""
@@ -319,9 +326,10 @@ class EpisodeValueCache:
         if index is None:  # not a batch of the buffer's episodes
             return network.unroll(obs, actions)
         weights = th.cat([parameter.detach().reshape(-1) for parameter in network.parameters()])
-        if self._buffer is not buffer or self._weights is None or not th.equal(weights, self._weights):
+        same_buffer = self._buffer is not None and self._buffer() is buffer
+        if not same_buffer or self._weights is None or not th.equal(weights, self._weights):
             # another buffer or other weights (a target update): nothing kept is valid
-            self._buffer, self._weights = buffer, weights
+            self._buffer, self._weights = weakref.ref(buffer), weights
             self._writes = np.full(buffer.buffer_size, -1, np.int64)
         stale = np.flatnonzero(self._writes[index] != buffer.writes[index])
         if stale.size == len(index):
