@@ -90,6 +90,13 @@ def _restore_rng(state: tuple[Any, ...]) -> None:
 class Population:
     """R replicas of ``algorithm`` trained in lockstep (see the module docstring).
 
+    ``keep_target_values`` (a class attribute): whether each replica's target Q-values come from its own store
+    of them (``GAXNetQMIX._target_q``: only the episodes no update drew since the last target update are
+    unrolled, one replica after another), or from one target unroll of every replica's whole batch mapped over
+    the replica axis. ``None`` (the default) keeps them on a CPU, where an update is compute-bound and the
+    store saves most of the target unroll, and maps them elsewhere, where R small unrolls one after another
+    would cost more than one batched unroll. Both give the same values.
+
     :param algorithm: :class:`~sb3_gaxnet.GAXNetQMIX` or a subclass (e.g. :class:`~sb3_gaxnet.QMIX`)
     :param env: an env id, or a function of a replica's seed that returns its ``VecEnv``
     :param seeds: one replica per seed
@@ -99,6 +106,8 @@ class Population:
         in :data:`LOCKSTEP_ARGUMENTS` must agree
     :param kwargs: constructor arguments of every replica (``policy``, ``n_envs`` is the env's business, ...)
     """
+
+    keep_target_values: bool | None = None
 
     def __init__(
         self,
@@ -232,8 +241,7 @@ class Population:
         for model, model_stats in zip(models, stats):
             model._finish_training(gradient_steps, model_stats)
 
-    @staticmethod
-    def _gradients(models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
+    def _gradients(self, models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
         """The loss gradients of every replica on its own batch (the loss mapped over the replica axis, autograd
         through the sum of the losses): the gradients
         (one stacked tensor per trained parameter, in ``GAXNetQMIX._trained_parameters`` order), the losses and the
@@ -241,9 +249,9 @@ class Population:
         from torch.func import functional_call, vmap
 
         template = models[0]
-        owners = {"q": "q_net", "mixer": "mixer_net", "target_mixer": "mixer_net_target"}
+        owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
         modules = {role: getattr(template, owner) for role, owner in owners.items()}
-        modules["q"] = _Unroll(modules["q"])
+        modules["q"], modules["target_q"] = _Unroll(modules["q"]), _Unroll(modules["target_q"])
         # parameters stacked over replicas, under the names functional_call expects (the wrapper's, which
         # list the same parameters in the same order); buffers (index tables, agent ids) are the same for
         # all replicas and stay unbatched
@@ -259,14 +267,21 @@ class Population:
         buffers = {role: dict(modules[role].named_buffers()) for role in modules}
         steps = max(batch.actions.shape[1] for batch in batches)
         batch_tensors = _stack_batches(batches, steps)
-        # each replica's target unroll is mostly kept from earlier updates (GAXNetQMIX._target_q), so it is
-        # computed per replica, outside the mapped loss
-        target_q = th.stack([_pad(model._target_q(batch), steps + 1) for model, batch in zip(models, batches)])
+        device = batch_tensors["actions"].device
+        keep = self.keep_target_values if self.keep_target_values is not None else device.type == "cpu"
+        if keep:
+            target_q = th.stack([_pad(model._target_q(batch), steps + 1) for model, batch in zip(models, batches)])
+        else:
+
+            def target_unroll(params: dict[str, th.Tensor], obs: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+                return functional_call(modules["target_q"], {**params, **buffers["target_q"]}, (obs, actions))
+
+            with th.no_grad():
+                target_q = vmap(target_unroll)(stacked["target_q"], batch_tensors["observations"], batch_tensors["actions"])
         # a coefficient the replicas share stays a float (and gates its term as for one model); one they
         # differ in rides along the replica axis
         values = {name: [getattr(model, name) for model in models] for name in PER_REPLICA_COEFFICIENTS}
         shared = {name: replicas[0] for name, replicas in values.items() if len(set(replicas)) == 1}
-        device = batch_tensors["actions"].device
         varying = {
             name: th.tensor(replicas, dtype=th.float32, device=device)
             for name, replicas in values.items()
@@ -295,7 +310,7 @@ class Population:
             return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
 
         trained = {role: {n: p.requires_grad_(True) for n, p in stacked[role].items()} for role in ("q", "mixer")}
-        frozen = {"target_mixer": stacked["target_mixer"]}
+        frozen = {"target_mixer": stacked["target_mixer"]}  # (the target unroll is done: target_q)
         loss_values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors, target_q, varying)
         leaves = [*trained["q"].values(), *trained["mixer"].values()]
         flat = th.autograd.grad(loss_values.sum(), leaves)

@@ -10,6 +10,7 @@ from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
 SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_steps": 2, "target_update_interval": 4}
 
 
+@pytest.mark.parametrize("keep_target_values", [None, False])  # on a CPU: each replica's store; mapped unrolls
 @pytest.mark.parametrize(
     "algorithm, kwargs",
     [
@@ -26,10 +27,12 @@ SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_ste
         ),
     ],
 )
-def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs):
-    """Same actions in the replay, same parameters after 18 updates and two target copies (float tolerance)."""
+def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs, keep_target_values):
+    """Same actions in the replay, same parameters after 18 updates and two target copies (float tolerance),
+    whether the target values come from each replica's store of them or from one unroll mapped over replicas."""
     seeds = [3, 7]
     population = Population(algorithm, lambda seed: make_uav_vec_env(2, seed=seed), seeds=seeds, **SMALL, **kwargs)
+    population.keep_target_values = keep_target_values
     population.learn(400)
     for replica, seed in zip(population.models, seeds):
         solo = algorithm(env=make_uav_vec_env(2, seed=seed), seed=seed, **SMALL, **kwargs)
