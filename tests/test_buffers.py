@@ -203,3 +203,9 @@ def test_value_cache_keeps_nothing_above_its_size_limit_or_for_batches_not_from_
     for _ in range(2):
         th.testing.assert_close(cache.unroll(network, buffer, batch._replace(indices=None)), expected)
     assert network.unrolled == 2 + 4 * 2
+    for _ in range(2):  # kept from the second call on, until the limit is lowered
+        cache.unroll(network, buffer, batch)
+    assert network.unrolled == 2 + 5 * 2
+    cache.max_bytes = 0
+    th.testing.assert_close(cache.unroll(network, buffer, batch), expected)
+    assert network.unrolled == 2 + 6 * 2

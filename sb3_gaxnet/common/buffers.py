@@ -309,8 +309,8 @@ class EpisodeValueCache:
     max_bytes = 256 * 2**20
 
     def __init__(self) -> None:
-        self._values: th.Tensor | None = None  # (buffer_size, T + 1, ...) for each slot
-        self._writes: np.ndarray | None = None  # the slot's write count when its entry was computed (-1: none)
+        self._values: th.Tensor | None = None  # (buffer_size, T + 1, ...): each slot's entry
+        self._writes: np.ndarray | None = None  # each slot's write count when its entry was computed (-1: none)
         self._buffer: weakref.ref | None = None
         self._weights: th.Tensor | None = None  # the network's parameters, flat, when the entries were computed
 
@@ -329,29 +329,29 @@ class EpisodeValueCache:
         same_buffer = self._buffer is not None and self._buffer() is buffer
         if not same_buffer or self._weights is None or not th.equal(weights, self._weights):
             # another buffer or other weights (a target update): nothing kept is valid
-            self._buffer, self._weights = weakref.ref(buffer), weights
-            self._writes = np.full(buffer.buffer_size, -1, np.int64)
-        stale = np.flatnonzero(self._writes[index] != buffer.writes[index])
+            self._buffer, self._weights, self._values = weakref.ref(buffer), weights, None
+        if self._values is not None and self._values.numel() * self._values.element_size() > self.max_bytes:
+            self._values = None  # the limit was lowered since
+        kept = self._values is not None  # (a table made for this network and buffer)
+        stale = np.flatnonzero(self._writes[index] != buffer.writes[index]) if kept else np.arange(len(index))
         if stale.size == len(index):
             computed = network.unroll(obs, actions)
         elif stale.size:
             rows = th.as_tensor(stale, device=actions.device)
             computed = network.unroll({key: value[rows] for key, value in obs.items()}, actions[rows])
         if stale.size:
-            if not self._room(buffer, computed):
-                self._weights = None  # so that every call runs the network (and this one ran the whole batch)
-                return computed
+            if not kept and not self._make_room(buffer, computed):
+                return computed  # (the whole batch)
             self._values[th.as_tensor(index[stale], device=actions.device), : computed.shape[1]] = computed
             self._writes[index[stale]] = buffer.writes[index[stale]]
         return self._values[th.as_tensor(index, device=actions.device), : actions.shape[1] + 1]
 
-    def _room(self, buffer: EpisodeReplayBuffer, computed: th.Tensor) -> bool:
-        """Whether there is room for an entry per slot shaped like ``computed``'s (made on first use)."""
+    def _make_room(self, buffer: EpisodeReplayBuffer, computed: th.Tensor) -> bool:
+        """Make the table, an entry per slot shaped like ``computed``'s (the whole batch), with nothing kept yet;
+        whether it fits."""
         shape = (buffer.buffer_size, buffer.max_episode_steps + 1, *computed.shape[2:])
-        values = self._values
-        if values is None or values.shape != shape or values.dtype != computed.dtype or values.device != computed.device:
-            if math.prod(shape) * computed.element_size() > self.max_bytes:
-                self._values = None
-                return False
-            self._values = computed.new_zeros(shape)
+        if math.prod(shape) * computed.element_size() > self.max_bytes:
+            return False
+        self._values = computed.new_zeros(shape)
+        self._writes = np.full(buffer.buffer_size, -1, np.int64)
         return True
