@@ -18,8 +18,8 @@ replicas' losses (each replica's parameters only reach its own loss). The target
 each replica's own store of them (kept between target updates, so that only a fifth or so of a batch needs its
 target unroll) and enter the mapped loss as a tensor. Acting stays per replica.
 
-Whether that saves time depends on the device. On a CPU core hardly: the update is already
-compute-bound at batch 64, and 5 replicas take about 4.5 times one model (``make bench``), a tenth less than
+Whether that saves time depends on the device. On a CPU core it does not: the update is already
+compute-bound at batch 64, and 5 replicas take about 5.4 times one model (``make bench``), a little more than
 running them one after the other. It is built for a GPU, where one update of these small networks leaves the
 device mostly idle (``scripts/gpu_population.py``; not run yet).
 """
