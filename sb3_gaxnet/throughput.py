@@ -164,7 +164,7 @@ def bench_training(seconds: float) -> dict[str, float]:
         results[f"{policy}: achieved GFLOP/s"] = flops * rate / 1e9
         peak = results["dense matmul peak [GFLOP/s]"]
         results[f"{policy}: update time / matmul-peak time of its FLOPs"] = peak / (flops * rate / 1e9)
-        in_training = update_in_training(policy)
+        _, in_training = update_in_training(policy)
         results[f"{policy}: ms per update in training (target values kept)"] = in_training
         results[f"{policy}: update in training / matmul-peak time of the whole update's FLOPs"] = (
             in_training / 1000.0 / (flops / 1e9 / peak)
@@ -181,10 +181,11 @@ def bench_training(seconds: float) -> dict[str, float]:
     return results
 
 
-def update_in_training(policy: str, stored: int = 2000, episodes: int = 100) -> float:
-    """ms per update of a training run with the default settings once the replay holds ``stored`` episodes (one
-    episode and one update of 64 per iteration, a target update every 200 episodes): an update then unrolls the
-    target network only over the episodes that no update since the last target update has drawn."""
+def update_in_training(policy: str, stored: int = 2000, episodes: int = 100) -> tuple[float, float]:
+    """ms per iteration and ms per update of a training run with the default settings once the replay holds
+    ``stored`` episodes (one episode and one update of 64 per iteration, a target update every 200 episodes): an
+    update then unrolls the target network only over the episodes that no update since the last target update
+    has drawn. Imports ``sb3_gaxnet`` when called, so that ``scripts/update_cost.py`` can time another version."""
     from sb3_gaxnet import GAXNetQMIX
     from uav_urllc import make_uav_vec_env
 
@@ -199,8 +200,9 @@ def update_in_training(policy: str, stored: int = 2000, episodes: int = 100) -> 
         spent.append(time.perf_counter() - start)
 
     model.train = timed_train
+    start = time.perf_counter()
     model.learn(20 * episodes, reset_num_timesteps=False)
-    return 1000.0 * sum(spent) / len(spent)
+    return 1000.0 * (time.perf_counter() - start) / episodes, 1000.0 * sum(spent) / len(spent)
 
 
 def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320)) -> dict[str, float]:
