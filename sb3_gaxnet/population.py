@@ -249,9 +249,13 @@ class Population:
         from torch.func import functional_call, vmap
 
         template = models[0]
-        owners = {"q": "q_net", "mixer": "mixer_net", "target_q": "q_net_target", "target_mixer": "mixer_net_target"}
+        device = template.device
+        keep = self.keep_target_values if self.keep_target_values is not None else device.type == "cpu"
+        owners = {"q": "q_net", "mixer": "mixer_net", "target_mixer": "mixer_net_target"}
+        if not keep:  # the target unroll mapped over the replicas needs their stacked target weights
+            owners["target_q"] = "q_net_target"
         modules = {role: getattr(template, owner) for role, owner in owners.items()}
-        modules["q"], modules["target_q"] = _Unroll(modules["q"]), _Unroll(modules["target_q"])
+        modules.update({role: _Unroll(modules[role]) for role in ("q", "target_q") if role in modules})
         # parameters stacked over replicas, under the names functional_call expects (the wrapper's, which
         # list the same parameters in the same order); buffers (index tables, agent ids) are the same for
         # all replicas and stay unbatched
@@ -267,8 +271,6 @@ class Population:
         buffers = {role: dict(modules[role].named_buffers()) for role in modules}
         steps = max(batch.actions.shape[1] for batch in batches)
         batch_tensors = _stack_batches(batches, steps)
-        device = batch_tensors["actions"].device
-        keep = self.keep_target_values if self.keep_target_values is not None else device.type == "cpu"
         if keep:
             target_q = th.stack([_pad(model._target_q(batch), steps + 1) for model, batch in zip(models, batches)])
         else:
