@@ -8,7 +8,7 @@ with the ``mpe`` extra) and Level-Based Foraging (``LBF-Foraging-8x8-2p-2f-coop-
 import uav_urllc  # noqa: F401  (registers the Gymnasium ids)
 from sb3_gaxnet import lbf, mpe
 from sb3_gaxnet.common.wrappers import PettingZooJointEnv
-from sb3_gaxnet.gaxnet_qmix import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.gaxnet_qmix import QMIX, VDN, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
 from sb3_gaxnet.population import Population
 
 mpe.register_envs()
@@ -18,6 +18,7 @@ __version__ = "0.2.0"
 
 __all__ = [
     "QMIX",
+    "VDN",
     "AttentionPolicy",
     "GAXNetPolicy",
     "GAXNetQMIX",

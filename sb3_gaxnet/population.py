@@ -41,26 +41,9 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_gaxnet.common.buffers import EpisodeBatch
-from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX, LossCoefficients, Networks
-
-#: Constructor arguments that shape the batched update: every replica must have the same.
-LOCKSTEP_ARGUMENTS = (
-    "policy_class",
-    "policy_kwargs",
-    "mixer",
-    "batch_size",
-    "gradient_steps",
-    "train_freq",
-    "n_envs",
-    "double_q",
-    "agent_td_coef",
-    "device",
-)
-#: Constructor arguments that may differ between replicas although they enter the batched update: they
-#: only enter the targets, so each replica's value rides along the replica axis (``LossCoefficients``).
-PER_REPLICA_COEFFICIENTS = LossCoefficients._fields
-#: What the shaping and the training cost are made of: every replica must use the same.
-SHARED_TERMS = ("shaping_potential", "training_cost")
+from sb3_gaxnet.common.save_util import atomic_save
+from sb3_gaxnet.gaxnet_qmix.gaxnet_qmix import GAXNetQMIX
+from sb3_gaxnet.gaxnet_qmix.targets import LossParts, Networks, td_loss
 
 
 class _Unroll(nn.Module):
@@ -90,8 +73,12 @@ def _restore_rng(state: tuple[Any, ...]) -> None:
 class Population:
     """R replicas of ``algorithm`` trained in lockstep (see the module docstring).
 
+    The replicas must agree on what shapes the batched update (``GAXNetQMIX.lockstep_settings``: the networks,
+    the batches, the structure of the loss); they may differ in its coefficients (``GAXNetQMIX.loss_coefficients``:
+    gamma, td_lambda, advantage_coef and each reward transform's), which ride along the replica axis.
+
     ``keep_target_values`` (a class attribute): whether each replica's target Q-values come from its own store
-    of them (``GAXNetQMIX._target_q``: only the episodes no update drew since the last target update are
+    of them (``GAXNetQMIX.target_q_values``: only the episodes no update drew since the last target update are
     unrolled, one replica after another), or from one target unroll of every replica's whole batch mapped over
     the replica axis. ``None`` (the default) keeps them on a CPU, where an update is compute-bound and the
     store saves most of the target unroll, and maps them elsewhere, where R small unrolls one after another
@@ -102,8 +89,7 @@ class Population:
     :param seeds: one replica per seed
     :param replica_kwargs: per-replica constructor arguments over ``kwargs`` (one dict per seed), e.g. other
         exploration settings, learning rates, or the coefficients of the targets (gamma, td_lambda,
-        shaping_coef, cost_coef, advantage_coef), so that a population can be a small sweep; the arguments
-        in :data:`LOCKSTEP_ARGUMENTS` must agree
+        advantage_coef, the reward transforms'), so that a population can be a small sweep
     :param kwargs: constructor arguments of every replica (``policy``, ``n_envs`` is the env's business, ...)
     """
 
@@ -135,22 +121,14 @@ class Population:
         return len(self.models)
 
     def _check_lockstep(self) -> None:
-        first = self.models[0]
+        first = self.models[0].lockstep_settings()
         for k, model in enumerate(self.models[1:], start=1):
-            for name in LOCKSTEP_ARGUMENTS:
-                mine, theirs = getattr(model, name, None), getattr(first, name, None)
-                if mine != theirs:
+            for name, mine in model.lockstep_settings().items():
+                if not _same(mine, first[name]):
                     raise ValueError(
-                        f"replica {k} (seed {self.seeds[k]}) has {name}={mine!r}, replica 0 has {theirs!r}: "
-                        f"the replicas of a population must agree on {', '.join(LOCKSTEP_ARGUMENTS)}"
-                    )
-            for name in SHARED_TERMS:
-                mine, theirs = model._term(name), first._term(name)
-                if not _same_term(mine, theirs):
-                    raise ValueError(
-                        f"replica {k} (seed {self.seeds[k]}) has the {name} {mine!r}, replica 0 {theirs!r}: the "
-                        "replicas of a population share one (their envs must declare the same, e.g. the same "
-                        "shaping_separation)"
+                        f"replica {k} (seed {self.seeds[k]}) has {name}={mine!r}, replica 0 has {first[name]!r}: the "
+                        f"replicas of a population must agree on {', '.join(first)} (reward transforms: their envs "
+                        "must declare the same terms, e.g. the same shaping_separation)"
                     )
 
     @contextmanager
@@ -168,22 +146,25 @@ class Population:
         total_timesteps: int,
         callback: MaybeCallback | Sequence[MaybeCallback] = None,
         log_interval: int = 4,
-        tb_log_name: str = "GAXNetQMIX",
+        tb_log_name: str | None = None,
+        reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> Population:
         """Train every replica for ``total_timesteps`` environment steps (SB3's ``learn`` loop, in lockstep).
 
         :param callback: one callback for every replica, or a sequence with one per replica
-        :param tb_log_name: replica k logs under ``<tb_log_name>_replica_<k>``
+        :param tb_log_name: replica k logs under ``<tb_log_name>_replica_<k>`` (default: the algorithm's name)
+        :param reset_num_timesteps: start counting at 0 (False: a loaded population goes on where it stopped)
         """
+        tb_log_name = type(self.models[0]).__name__ if tb_log_name is None else tb_log_name
         callbacks = list(callback) if isinstance(callback, Sequence) else [callback] * len(self)
         if len(callbacks) != len(self):
             raise ValueError(f"callback must be one callback or one per replica ({len(self)}), got {len(callbacks)}")
         totals, active = [], []
         for k, model in enumerate(self.models):
             with self._random_streams(k):
-                total, callbacks[k] = model._setup_learn(
-                    total_timesteps, callbacks[k], True, f"{tb_log_name}_replica_{k}", progress_bar
+                total, callbacks[k] = model.prepare_learn(
+                    total_timesteps, callbacks[k], reset_num_timesteps, f"{tb_log_name}_replica_{k}", progress_bar
                 )
                 callbacks[k].on_training_start(locals(), globals())
             totals.append(total)
@@ -224,28 +205,26 @@ class Population:
             return
         models = [self.models[k] for k in replicas]
         for model in models:
-            model._start_training()
+            model.begin_update()
         stats: list[dict[str, list[float]]] = [defaultdict(list) for _ in models]
         for _ in range(gradient_steps):
             batches = []
             for k, model in zip(replicas, models):
                 with self._random_streams(k):
-                    batches.append(model._sample(model.batch_size))
-            gradients, losses, parts = self._gradients(models, batches)
+                    batches.append(model.sample_batch(model.batch_size))
+            gradients, parts = self._gradients(models, batches)
             for i, model in enumerate(models):
                 model.policy.optimizer.zero_grad()
-                for parameter, gradient in zip(model._trained_parameters(), gradients):
+                for parameter, gradient in zip(model.trained_parameters(), gradients):
                     parameter.grad = gradient[i]
-                step_stats, priorities = model._loss_statistics(batches[i], *(part[i] for part in parts))
-                model._finish_step(batches[i], priorities, {**step_stats, "loss": losses[i].item()}, stats[i])
+                model.apply_gradients(batches[i], LossParts(*(part[i] for part in parts)), stats[i])
         for model, model_stats in zip(models, stats):
-            model._finish_training(gradient_steps, model_stats)
+            model.end_update(gradient_steps, model_stats)
 
-    def _gradients(self, models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], th.Tensor, tuple]:
+    def _gradients(self, models: list[GAXNetQMIX], batches: list[EpisodeBatch]) -> tuple[list[th.Tensor], LossParts]:
         """The loss gradients of every replica on its own batch (the loss mapped over the replica axis, autograd
-        through the sum of the losses): the gradients
-        (one stacked tensor per trained parameter, in ``GAXNetQMIX._trained_parameters`` order), the losses and the
-        loss parts (TD error, mixed value, targets), all with the replica axis first."""
+        through the sum of the losses): the gradients (one stacked tensor per trained parameter, in
+        ``GAXNetQMIX.trained_parameters`` order) and the loss parts (detached), all with the replica axis first."""
         from torch.func import functional_call, vmap
 
         template = models[0]
@@ -272,7 +251,7 @@ class Population:
         steps = max(batch.actions.shape[1] for batch in batches)
         batch_tensors = _stack_batches(batches, steps)
         if keep:
-            target_q = th.stack([_pad(model._target_q(batch), steps + 1) for model, batch in zip(models, batches)])
+            target_q = th.stack([_pad(model.target_q_values(batch), steps + 1) for model, batch in zip(models, batches)])
         else:
 
             def target_unroll(params: dict[str, th.Tensor], obs: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
@@ -282,7 +261,7 @@ class Population:
                 target_q = vmap(target_unroll)(stacked["target_q"], batch_tensors["observations"], batch_tensors["actions"])
         # a coefficient the replicas share stays a float (and gates its term as for one model); one they
         # differ in rides along the replica axis
-        values = {name: [getattr(model, name) for model in models] for name in PER_REPLICA_COEFFICIENTS}
+        values = {name: [model.loss_coefficients()[name] for model in models] for name in template.loss_coefficients()}
         shared = {name: replicas[0] for name, replicas in values.items() if len(set(replicas)) == 1}
         varying = {
             name: th.tensor(replicas, dtype=th.float32, device=device)
@@ -305,28 +284,27 @@ class Population:
                 lambda qs, state: call("mixer", qs, state),
                 lambda qs, state: call("target_mixer", qs, state),
             )
-            batch = EpisodeBatch(**tensors)
-            value, td_error, q_tot, target_values = template._td_loss(
-                batch, all_target_q, networks, LossCoefficients(**shared, **coefficients)
-            )
-            return value, (value.detach(), td_error.detach(), q_tot.detach(), target_values.detach())
+            rule, batch = template.learning_rule, EpisodeBatch(**tensors)
+            parts = td_loss(batch, all_target_q, networks, rule, {**shared, **coefficients})
+            return parts.loss, LossParts(*(part.detach() for part in parts))
 
         trained = {role: {n: p.requires_grad_(True) for n, p in stacked[role].items()} for role in ("q", "mixer")}
         frozen = {"target_mixer": stacked["target_mixer"]}  # (the target unroll is done: target_q)
-        loss_values, (losses, *parts) = vmap(loss)(trained, frozen, batch_tensors, target_q, varying)
+        loss_values, parts = vmap(loss)(trained, frozen, batch_tensors, target_q, varying)
         leaves = [*trained["q"].values(), *trained["mixer"].values()]
         flat = th.autograd.grad(loss_values.sum(), leaves)
-        return list(flat), losses, tuple(parts)
+        return list(flat), parts
 
     # ------------------------------------------------------------------ saving
     def save(self, folder: str | Path) -> None:
-        """Every replica as ``replica_<k>.zip`` (a normal model file) and ``population.json`` (the seeds)."""
+        """Every replica as ``replica_<k>.zip`` (a normal model file) and ``population.json`` (the seeds and each
+        replica's random streams, so that a loaded population draws what it would have drawn)."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         for k, model in enumerate(self.models):
             model.save(folder / f"replica_{k}.zip")
-        meta = {"algorithm": type(self.models[0]).__name__, "seeds": self.seeds}
-        (folder / "population.json").write_text(json.dumps(meta, indent=2) + "\n")
+        meta = {"algorithm": type(self.models[0]).__name__, "seeds": self.seeds, "random_states": self._saved_rng()}
+        atomic_save(folder / "population.json", lambda target: Path(target).write_text(json.dumps(meta) + "\n"), "json")
 
     @classmethod
     def load(
@@ -344,18 +322,39 @@ class Population:
             algorithm.load(folder / f"replica_{k}.zip", env=None if env is None else env(seed), **kwargs)
             for k, seed in enumerate(population.seeds)
         ]
-        population._rng_states = [_capture_rng() for _ in population.seeds]
+        if "random_states" not in meta:
+            raise ValueError(f"{meta_file} holds no random_states (saved by an older version): the replicas cannot go on")
+        population._rng_states = [_rng_from_json(state) for state in meta["random_states"]]
         population._check_lockstep()
         return population
 
+    def _saved_rng(self) -> list[dict[str, Any]]:
+        """Each replica's random streams (Python, numpy, torch on the CPU) as JSON values."""
+        return [
+            {"python": python, "numpy": [numpy[0], numpy[1].tolist(), *numpy[2:]], "torch": torch.tolist()}
+            for python, numpy, torch, _ in self._rng_states
+        ]
 
-def _same_term(mine: Any, theirs: Any) -> bool:
-    """The same object, or equal objects of one class by their attributes (two ``DistancePotential`` of one
-    config); functions and other objects without attributes only as the same object."""
+
+def _same(mine: Any, theirs: Any) -> bool:
+    """Equal settings: equal values, tuples of equal settings, or objects of one class with equal attributes (two
+    ``DistancePotential`` of one config); functions and other objects without attributes only as the same object."""
+    if isinstance(mine, tuple) and isinstance(theirs, tuple):
+        return len(mine) == len(theirs) and all(_same(a, b) for a, b in zip(mine, theirs))
     if mine is theirs or mine == theirs:
         return True
     attributes = getattr(mine, "__dict__", None)
     return type(mine) is type(theirs) and bool(attributes) and attributes == getattr(theirs, "__dict__", None)
+
+
+def _rng_from_json(state: dict[str, Any]) -> tuple[Any, ...]:
+    """A replica's random streams as :meth:`Population._saved_rng` wrote them (on a GPU, the current CUDA state)."""
+    version, internal, gauss = state["python"]
+    python = (version, tuple(internal), gauss)
+    kind, keys, *rest = state["numpy"]
+    numpy = (kind, np.asarray(keys, dtype=np.uint32), *rest)
+    cuda = th.cuda.get_rng_state_all() if th.cuda.is_available() else None
+    return python, numpy, th.tensor(state["torch"], dtype=th.uint8), cuda
 
 
 def _stack_batches(batches: list[EpisodeBatch], steps: int) -> dict[str, Any]:

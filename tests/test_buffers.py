@@ -8,7 +8,8 @@ import torch as th
 from gymnasium import spaces
 from torch import nn
 
-from sb3_gaxnet.common.buffers import EpisodeReplayBuffer, EpisodeValueCache
+from sb3_gaxnet.common.buffers import EpisodeReplayBuffer
+from sb3_gaxnet.common.value_cache import EpisodeValueCache
 
 OBS_SPACE = spaces.Dict({"own": spaces.Box(-1, 1, (2, 3)), "state": spaces.Box(-1, 1, (4,))})
 ACT_SPACE = spaces.MultiDiscrete([5, 5])
@@ -134,8 +135,8 @@ def test_own_views_are_rebuilt_not_stored(own_views):
     assert list(batch.observations) == list(expected.observations)
     for key, value in expected.observations.items():
         np.testing.assert_array_equal(batch.observations[key].numpy(), value.numpy(), err_msg=key)
-    assert viewed.fits(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), own_views)
-    assert not viewed.fits(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]))
+    assert viewed.mismatch(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]), own_views) is None
+    assert "views" in viewed.mismatch(JOINT_SPACE, spaces.MultiDiscrete([2, 2, 2]))
 
 
 def test_own_views_are_checked():
@@ -168,7 +169,7 @@ def test_value_cache_runs_the_network_only_on_episodes_it_has_not_seen_since_a_c
     network, cache = _CountingNetwork(), EpisodeValueCache()
 
     def check(index):
-        batch = buffer._batch(np.asarray(index))
+        batch = buffer.batch_at(np.asarray(index))
         th.testing.assert_close(cache.unroll(network, buffer, batch), network.unroll(batch.observations, batch.actions))
         network.unrolled -= len(index)  # the reference unroll above
 

@@ -11,7 +11,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_gaxnet  # noqa: F401
 from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
-from sb3_gaxnet.common.buffers import EpisodeValueCache
+from sb3_gaxnet.common.value_cache import EpisodeValueCache
+from sb3_gaxnet.gaxnet_qmix.targets import td_lambda_targets
 from sb3_gaxnet.common.spaces import pair_transpose_index
 from sb3_gaxnet.gaxnet_qmix.type_aliases import AttentionState
 from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
@@ -49,7 +50,7 @@ def test_unknown_policy_and_bad_arguments():
         GAXNetQMIX("NoSuchPolicy", "UAVURLLC-v0")
     with pytest.raises(ValueError, match="mixer must be one of"):
         GAXNetQMIX("UAVURLLC-v0", mixer="qtran")
-    with pytest.raises(ValueError, match=r"td_lambda must be in \[0, 1\], got 1.5"):
+    with pytest.raises(ValueError, match=r"td_lambda must be a finite number in \[0, 1\], got 1.5"):
         GAXNetQMIX("UAVURLLC-v0", td_lambda=1.5)
     with pytest.raises(ValueError, match="batch_size <= buffer_size"):
         GAXNetQMIX("UAVURLLC-v0", batch_size=64, buffer_size=10)
@@ -57,6 +58,25 @@ def test_unknown_policy_and_bad_arguments():
         GAXNetQMIX("UAVURLLC-v0", policy_kwargs={"mixer": "vdn"})
     with pytest.raises(ValueError, match="sr_mode must be"):
         GAXNetQMIX("UAVURLLC-v0", policy_kwargs={"sr_mode": "matrix"})
+
+
+@pytest.mark.parametrize(
+    ("argument", "value", "message"),
+    [
+        ("max_grad_norm", -1, r"max_grad_norm must be a finite number in \(0, inf\), got -1"),
+        ("max_grad_norm", 0, r"max_grad_norm must be a finite number in \(0, inf\), got 0"),
+        ("max_grad_norm", float("nan"), r"max_grad_norm must be a finite number in \(0, inf\), got nan"),
+        ("gamma", float("nan"), r"gamma must be a finite number in \(0, 1\], got nan"),
+        ("train_freq", 0, r"train_freq must collect >= 1 step or episode between trainings, got 0"),
+        ("train_freq", (0, "episode"), r"train_freq must collect >= 1 step .* got \(0, 'episode'\)"),
+        ("reward_transforms", {"training_cost": float("inf")}, "training_cost coefficient must be a finite number >= 0"),
+        ("reward_transforms", {"potential_shaping": float("nan")}, "potential_shaping coefficient must be a finite number"),
+        ("replay_buffer_class", "ReplayBuffer", r"unknown replay_buffer_class 'ReplayBuffer'; the known ones are"),
+    ],
+)
+def test_values_the_learning_rule_is_not_defined_for_are_refused(argument, value, message):
+    with pytest.raises(ValueError, match=message):
+        GAXNetQMIX("UAVURLLC-v0", **{argument: value})
 
 
 @pytest.mark.parametrize(
@@ -97,7 +117,7 @@ def test_every_policy_and_mixer_learns_a_few_hundred_steps(policy, mixer, n_envs
     model = _small_model(policy, make_uav_vec_env(n_envs, seed=0), mixer=mixer, target_update_interval=2)
     before = [p.detach().clone() for p in model.q_net.parameters()]
     model.learn(300)
-    assert model.num_timesteps >= 300 and model._n_updates > 0
+    assert model.num_timesteps >= 300 and model.n_updates > 0
     assert any(not th.equal(a, b) for a, b in zip(before, model.q_net.parameters()))
     # the target network followed (hard copies every 2 episodes)
     th.testing.assert_close(
@@ -105,7 +125,9 @@ def test_every_policy_and_mixer_learns_a_few_hundred_steps(policy, mixer, n_envs
     )
 
 
-@pytest.mark.parametrize("options", [{}, {"tau": 0.5, "target_update_interval": 3, "prioritized_replay": True}])
+@pytest.mark.parametrize(
+    "options", [{}, {"tau": 0.5, "target_update_interval": 3, "replay_buffer_class": "PrioritizedEpisodeReplayBuffer"}]
+)
 def test_kept_target_values_change_no_update(options):
     # the target network's Q-values of an episode are kept between target updates (EpisodeValueCache); a run
     # that keeps none (a size limit of 0) must end with the same weights
@@ -113,7 +135,7 @@ def test_kept_target_values_change_no_update(options):
     models, unrolled = [], []  # the models, and how many episodes each unrolled its target network over
     for max_bytes in (EpisodeValueCache.max_bytes, 0):
         model = _small_model("GAXNetPolicy", **options)  # built and trained in turn: the same random streams
-        model._target_cache.max_bytes = max_bytes
+        model.target_value_cache.max_bytes = max_bytes
         episodes, unroll = [], model.q_net_target.unroll
         model.q_net_target.unroll = lambda obs, actions, episodes=episodes, unroll=unroll: (
             episodes.append(len(actions)) or unroll(obs, actions)
@@ -121,8 +143,8 @@ def test_kept_target_values_change_no_update(options):
         model.learn(600)  # 30 episodes: the buffer of 12 wraps, several target updates
         models.append(model)
         unrolled.append(sum(episodes))
-    assert models[0]._n_updates == models[1]._n_updates > 40
-    assert unrolled[1] == models[1]._n_updates * 4 and unrolled[0] < 0.5 * unrolled[1]  # most were kept
+    assert models[0].n_updates == models[1].n_updates > 40
+    assert unrolled[1] == models[1].n_updates * 4 and unrolled[0] < 0.5 * unrolled[1]  # most were kept
     th.testing.assert_close(
         dict(models[0].q_net.named_parameters()), dict(models[1].q_net.named_parameters()), atol=1e-5, rtol=1e-4
     )
@@ -132,7 +154,7 @@ def test_kept_target_values_change_no_update(options):
 def test_learning_options(options):
     model = _small_model("RNNPolicy", **options)
     model.learn(200)
-    assert model._n_updates > 0
+    assert model.n_updates > 0
 
 
 @pytest.mark.parametrize("policy_kwargs", [{"share_parameters": True}, {"sr_mode": "pairwise"}, {"hidden_dim": 16}])
@@ -150,13 +172,14 @@ def test_td_lambda_zero_gives_one_step_targets():
     batch = model.replay_buffer.sample(4)
     next_value = th.randn(4, batch.rewards.shape[1], 1)
     expected = batch.rewards + model.gamma * (1 - batch.terminated) * next_value
-    th.testing.assert_close(model._td_targets(batch, next_value), expected)
+    targets = td_lambda_targets(batch.rewards, batch.terminated, batch.mask, next_value, model.gamma, 0.0)
+    th.testing.assert_close(targets, expected)
     # lambda = 1 on a full episode: the discounted return bootstrapped from the final observation
-    model.td_lambda = 1.0
     rewards = batch.rewards[0, :, 0]
     steps = rewards.shape[0]
     monte_carlo = sum(model.gamma**k * rewards[k] for k in range(steps)) + model.gamma**steps * next_value[0, -1, 0]
-    th.testing.assert_close(model._td_targets(batch, next_value)[0, 0, 0], monte_carlo)
+    targets = td_lambda_targets(batch.rewards, batch.terminated, batch.mask, next_value, model.gamma, 1.0)
+    th.testing.assert_close(targets[0, 0, 0], monte_carlo)
 
 
 def test_logs_sb3_keys_and_task_metrics(tmp_path):

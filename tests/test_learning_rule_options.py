@@ -1,4 +1,5 @@
-"""Options of the learning rule: potential-based shaping of the training reward, prioritised episode replay."""
+"""Options of the learning rule: reward transforms (potential-based shaping, a training cost), prioritised episode
+replay, advantage learning and the per-agent TD loss, through the loss's public functions."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
+from sb3_gaxnet.common.reward_transforms import PotentialShaping, TrainingCost, make_reward_transforms
+from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, training_rewards
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore, make_uav_vec_env
 from uav_urllc.core import agent_rewards
 from uav_urllc.shaping import CollisionCost, DistancePotential
@@ -19,14 +22,13 @@ def first_feature(observation):
     return observation["own"][..., 0].sum(-1)
 
 
-def _collected(shaping_coef, potential=first_feature, **kwargs):
+def _collected(shaping_coef, potential=first_feature, transforms=(), **kwargs):
     model = GAXNetQMIX(
         "RNNPolicy",
         make_uav_vec_env(2, seed=0),
         seed=0,
         learning_starts=10**6,  # random actions only: both models see the same episodes
-        shaping_coef=shaping_coef,
-        shaping_potential=potential,
+        reward_transforms=[PotentialShaping(shaping_coef, term=potential), *transforms],
         **TINY,
         **kwargs,
     )
@@ -34,15 +36,19 @@ def _collected(shaping_coef, potential=first_feature, **kwargs):
     return model
 
 
+def _training_rewards(model, batch, per_agent=False):
+    return training_rewards(batch, model.learning_rule.transforms, model.loss_coefficients(), per_agent)
+
+
 def test_shaping_adds_exactly_gamma_phi_next_minus_phi():
     c, model = 0.7, _collected(0.7, gamma=0.9)
     batch = model.replay_buffer.sample(4)
     phi = batch.observations["own"][..., 0].sum(-1).unsqueeze(-1)  # (B, T+1, 1)
     expected = batch.rewards + c * (0.9 * (1 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
-    th.testing.assert_close(model._training_rewards(batch), expected)
+    th.testing.assert_close(_training_rewards(model, batch), expected)
     unshaped = _collected(0.0)
-    assert model._training_rewards(batch) is not batch.rewards
-    assert unshaped._training_rewards(batch) is batch.rewards  # c = 0 adds nothing
+    assert _training_rewards(model, batch) is not batch.rewards
+    assert _training_rewards(unshaped, batch) is batch.rewards  # c = 0 adds nothing
     np.testing.assert_array_equal(model.replay_buffer.rewards, unshaped.replay_buffer.rewards)  # the env's rewards
 
 
@@ -57,17 +63,45 @@ def test_shaping_drops_the_potential_after_a_termination():
         mask=th.ones(1, 2, 1),
     )
     phi = 4.0  # four agents with own[..., 0] = 1
-    np.testing.assert_allclose(model._training_rewards(batch).flatten().numpy(), [phi - phi, 0.0 - phi])
+    np.testing.assert_allclose(_training_rewards(model, batch).flatten().numpy(), [phi - phi, 0.0 - phi])
 
 
-def test_shaping_needs_a_potential():
-    model = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), shaping_coef=1.0, **TINY)
-    model.shaping_potential = None
-    model.env = None
-    with pytest.raises(ValueError, match="shaping_coef > 0 needs a shaping_potential"):
-        model._declared("shaping_potential", "shaping_coef")
-    with pytest.raises(ValueError, match="shaping_coef must be >= 0, got -1"):
-        GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), shaping_coef=-1)
+def test_a_transform_uses_the_term_its_env_declares_or_needs_one():
+    model = GAXNetQMIX(
+        "RNNPolicy", make_uav_vec_env(2, seed=0, shaping_separation=2.0), reward_transforms={"potential_shaping": 1.0}
+    )
+    (shaping,) = model.learning_rule.transforms
+    assert isinstance(shaping, PotentialShaping) and isinstance(shaping.term, DistancePotential)
+    assert shaping.term.separation == 2.0
+    no_terms = VecEnvWithout(make_uav_vec_env(2, seed=0), ("shaping_potential", "training_cost"))
+    with pytest.raises(ValueError, match=r"PotentialShaping\(1\.0\) needs a shaping_potential: pass term="):
+        GAXNetQMIX("RNNPolicy", no_terms, reward_transforms={"potential_shaping": 1.0})
+    GAXNetQMIX("RNNPolicy", no_terms, reward_transforms={"potential_shaping": 0.0})  # off: no term needed
+    for bad in (-1, float("nan"), float("inf"), "1"):
+        with pytest.raises(ValueError, match=rf"the training_cost coefficient must be a finite number >= 0, got {bad!r}"):
+            TrainingCost(bad)
+    with pytest.raises(ValueError, match=r"unknown reward transforms \['shaping'\]; the known ones are"):
+        make_reward_transforms({"shaping": 1.0})
+    with pytest.raises(ValueError, match="each transform once"):
+        make_reward_transforms([TrainingCost(1.0), TrainingCost(2.0)])
+    assert make_reward_transforms(None) == ()
+
+
+class VecEnvWithout(VecEnvWrapper):
+    """A VecEnv that hides some attributes of the env it wraps."""
+
+    def __init__(self, venv, hidden):
+        super().__init__(venv)
+        self.hidden = hidden
+
+    def has_attr(self, attr_name):
+        return attr_name not in self.hidden and self.venv.has_attr(attr_name)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        return self.venv.step_wait()
 
 
 def test_the_distance_potential_of_the_task():
@@ -132,18 +166,13 @@ def test_the_collision_cost_is_minus_the_collision_part_of_the_reward(normalize_
 
 
 def test_the_cost_lowers_the_training_reward_by_k_times_the_cost_of_the_next_state():
-    k, model = 2.0, _collected(0.0, cost_coef=2.0, agent_td_coef=1.0)
+    k, model = 2.0, _collected(0.0, transforms=[TrainingCost(2.0)], agent_td_coef=1.0)
     batch = model.replay_buffer.sample(4)
     cost = CollisionCost(UAVURLLCConfig())
     per_agent = cost.per_agent(batch.observations)[:, 1:]  # (B, T, N) of the states after each step
-    th.testing.assert_close(model._training_rewards(batch, per_agent=True), batch.agent_rewards - k * per_agent)
-    th.testing.assert_close(model._training_rewards(batch), batch.rewards - k * per_agent.sum(-1, keepdim=True))
+    th.testing.assert_close(_training_rewards(model, batch, per_agent=True), batch.agent_rewards - k * per_agent)
+    th.testing.assert_close(_training_rewards(model, batch), batch.rewards - k * per_agent.sum(-1, keepdim=True))
     np.testing.assert_array_equal(model.replay_buffer.rewards, _collected(0.0).replay_buffer.rewards)  # the env's
-    model.training_cost, model.env = None, None
-    with pytest.raises(ValueError, match="cost_coef > 0 needs a training_cost"):
-        model._training_rewards(batch)
-    with pytest.raises(ValueError, match="cost_coef must be >= 0, got -1"):
-        GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), cost_coef=-1)
 
 
 # ---------------------------------------------------------------- prioritised replay
@@ -166,10 +195,10 @@ def test_prioritised_replay_draws_by_priority_with_importance_weights():
     np.random.seed(0)
     counts = np.bincount(np.concatenate([buffer.sample(1).indices for _ in range(4000)]), minlength=4)
     np.testing.assert_allclose(counts / 4000, probabilities, atol=0.03)
-    batch = buffer.sample(1, beta=0.5)
+    batch = buffer.sample(1, progress=0.5)
     assert batch.weights.shape == (1, 1, 1) and float(batch.weights) == pytest.approx(1.0)  # normalised by the batch max
     np.random.seed(1)
-    batch = buffer.sample(4, beta=1.0)
+    batch = buffer.sample(4, progress=1.0)  # beta = 1
     expected = (4 * probabilities[batch.indices]) ** -1.0
     np.testing.assert_allclose(batch.weights.flatten().numpy(), expected / expected.max(), rtol=1e-6)
     assert buffer.max_priority == pytest.approx(5.0)
@@ -183,31 +212,34 @@ def test_prioritised_replay_draws_by_priority_with_importance_weights():
 
 
 def test_the_learner_updates_priorities_and_weights_its_loss():
-    model = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), seed=0, prioritized_replay=True, **TINY)
+    model = GAXNetQMIX(
+        "RNNPolicy", make_uav_vec_env(2, seed=0), seed=0, replay_buffer_class=PrioritizedEpisodeReplayBuffer, **TINY
+    )
     model.learn(400)
     buffer = model.replay_buffer
-    assert isinstance(buffer, PrioritizedEpisodeReplayBuffer) and model._n_updates > 0
+    assert isinstance(buffer, PrioritizedEpisodeReplayBuffer) and model.n_updates > 0
     stored = buffer.priorities[: buffer.n_episodes]
     assert len(np.unique(stored)) > 2  # the TD errors of sampled episodes replaced the initial priority
-    batch = buffer.sample(4, beta=1.0)
-    loss, _, priorities = model._loss(batch)
-    unweighted, _, _ = model._loss(batch._replace(weights=None))
+    batch = buffer.sample(4, progress=1.0)
+    loss = model.compute_loss(batch)
+    _, priorities = loss_statistics(batch, loss)
+    unweighted = model.compute_loss(batch._replace(weights=None))
     assert priorities.shape == (4,) and np.all(priorities >= 0)
-    assert loss.item() <= unweighted.item() + 1e-6  # weights are at most 1
+    assert loss.loss.item() <= unweighted.loss.item() + 1e-6  # weights are at most 1
 
 
 def test_advantage_learning_lowers_the_targets_by_the_action_gap():
     model = _collected(0.0)
     batch = model.replay_buffer.sample(4)
     obs, mask = batch.observations, batch.mask
-    _, plain, _ = model._loss(batch)
+    plain, _ = loss_statistics(batch, model.compute_loss(batch))
     model.advantage_coef = 0.5
-    _, lowered, _ = model._loss(batch)
+    lowered, _ = loss_statistics(batch, model.compute_loss(batch))
     with th.no_grad():
         target_q = model.q_net_target.unroll(obs, batch.actions)[:, :-1]
-        gap = model._action_gap(target_q, batch.actions, obs["state"][:, :-1], None)
+        gap = action_gap(target_q, batch.actions, obs["state"][:, :-1], None, model.mixer_net_target)
         greedy = target_q.argmax(dim=-1)
-        no_gap = model._action_gap(target_q, greedy, obs["state"][:, :-1], None)
+        no_gap = action_gap(target_q, greedy, obs["state"][:, :-1], None, model.mixer_net_target)
     assert bool((gap >= -1e-6).all()) and float((gap * mask).sum()) > 0  # random actions are worse than the best
     th.testing.assert_close(no_gap, th.zeros_like(no_gap))  # the best actions have no gap
     expected = plain["target_mean"] - 0.5 * float((gap * mask).sum() / mask.sum())
@@ -219,7 +251,7 @@ def test_advantage_learning_counts_only_available_actions():
     target_q = th.tensor([[[[1.0, 5.0, 2.0]] * 4]])  # (B=1, T=1, N=4, A=3); action 1 would be best
     available = th.tensor([[[[True, False, True]] * 4] * 2])  # (B, T+1, N, A): action 1 unavailable
     state = th.zeros(1, 1, model.observation_space["state"].shape[0])
-    gap = model._action_gap(target_q, th.full((1, 1, 4), 2), state, available)  # action 2 is the best available
+    gap = action_gap(target_q, th.full((1, 1, 4), 2), state, available[:, :-1], model.mixer_net_target)  # 2 is the best
     th.testing.assert_close(gap, th.zeros_like(gap))
     with pytest.raises(ValueError, match=r"advantage_coef must be in \[0, 1\), got 1.0"):
         GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), advantage_coef=1.0)
@@ -252,19 +284,19 @@ def test_per_agent_shaping_adds_gamma_phi_n_next_minus_phi_n():
     batch = model.replay_buffer.sample(4)
     phi = batch.observations["own"][..., 0]  # (B, T+1, N)
     expected = batch.agent_rewards + c * (0.9 * (1 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
-    th.testing.assert_close(model._training_rewards(batch, per_agent=True), expected)
-    model.shaping_potential = first_feature  # no per-agent terms
+    th.testing.assert_close(_training_rewards(model, batch, per_agent=True), expected)
+    model.learning_rule = model.learning_rule._replace(transforms=(PotentialShaping(0.7, term=first_feature),))
     with pytest.raises(ValueError, match="needs per-agent terms of the training reward"):
-        model._training_rewards(batch, per_agent=True)
+        _training_rewards(model, batch, per_agent=True)
 
 
 @pytest.mark.parametrize("mixer", ["qmix", "vdn"])
 def test_the_per_agent_td_loss_adds_beta_times_each_agents_squared_error(mixer):
     beta, model = 0.5, _collected(0.0, agent_td_coef=0.5, mixer=mixer, td_lambda=0.6, gamma=0.95)
     batch = model.replay_buffer.sample(4)
-    loss = model._td_loss(batch, model._target_q(batch))[0]
-    model.agent_td_coef = 0.0
-    team_loss = model._td_loss(batch, model._target_q(batch))[0]
+    loss = model.compute_loss(batch).loss
+    model.learning_rule = model.learning_rule._replace(agent_td_coef=0.0)
+    team_loss = model.compute_loss(batch).loss
     with th.no_grad():
         q = model.q_net.unroll(batch.observations, batch.actions)
         q_taken = q[:, :-1].gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1)
@@ -283,7 +315,7 @@ def test_the_per_agent_td_loss_adds_beta_times_each_agents_squared_error(mixer):
 
 
 def test_the_per_agent_td_loss_needs_agent_rewards():
-    with pytest.raises(ValueError, match=r"agent_td_coef must be >= 0, got -0\.1"):
+    with pytest.raises(ValueError, match=r"agent_td_coef must be a finite number in \[0, inf\), got -0\.1"):
         GAXNetQMIX("RNNPolicy", make_uav_vec_env(2), agent_td_coef=-0.1)
 
     class NoAgentRewards(VecEnvWrapper):

@@ -304,7 +304,7 @@ def test_rnn_policy_trains_on_the_decentralised_default():
     )
     assert model.policy.joint.pair_dim == 0
     model.learn(200)
-    assert model._n_updates > 0
+    assert model.n_updates > 0
 
 
 @pytest.mark.parametrize("policy", ["RNNPolicy", "GAXNetPolicy"])
@@ -318,7 +318,7 @@ def test_policies_train_with_pair_features(policy):
     )
     assert model.policy.joint.pair_dim == 3
     model.learn(200)
-    assert model._n_updates > 0
+    assert model.n_updates > 0
 
 
 @pytest.mark.parametrize("policy", ["GAXNetPolicy", "AttentionPolicy"])

@@ -18,11 +18,11 @@ SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_ste
         (
             QMIX,
             {
-                "prioritized_replay": True,
+                "replay_buffer_class": "PrioritizedEpisodeReplayBuffer",
                 "td_lambda": 0.0,
                 "exploration_fraction": 0.5,
                 "agent_td_coef": 0.5,
-                "cost_coef": 1.0,
+                "reward_transforms": {"training_cost": 1.0},
             },
         ),
     ],
@@ -37,7 +37,7 @@ def test_replica_k_is_the_run_of_seed_k_alone(algorithm, kwargs, keep_target_val
     for replica, seed in zip(population.models, seeds):
         solo = algorithm(env=make_uav_vec_env(2, seed=seed), seed=seed, **SMALL, **kwargs)
         solo.learn(400)
-        assert replica._n_updates == solo._n_updates == 18
+        assert replica.n_updates == solo.n_updates == 18
         n = solo.replay_buffer.n_episodes
         np.testing.assert_array_equal(replica.replay_buffer.actions[:n], solo.replay_buffer.actions[:n])
         for mine, theirs in zip(replica.policy.state_dict().values(), solo.policy.state_dict().values()):
@@ -52,8 +52,18 @@ def test_replicas_may_differ_in_the_coefficients_of_the_targets():
     the term and TD(0) through the TD(lambda) recursion)."""
     seeds = [3, 7]
     sweep = [
-        {"gamma": 0.99, "td_lambda": 0.0, "shaping_coef": 0.0, "cost_coef": 0.0, "advantage_coef": 0.0},
-        {"gamma": 0.9, "td_lambda": 0.6, "shaping_coef": 1.0, "cost_coef": 0.5, "advantage_coef": 0.2},
+        {
+            "gamma": 0.99,
+            "td_lambda": 0.0,
+            "advantage_coef": 0.0,
+            "reward_transforms": {"potential_shaping": 0.0, "training_cost": 0.0},
+        },
+        {
+            "gamma": 0.9,
+            "td_lambda": 0.6,
+            "advantage_coef": 0.2,
+            "reward_transforms": {"potential_shaping": 1.0, "training_cost": 0.5},
+        },
     ]
     env = lambda seed: make_uav_vec_env(2, seed=seed, shaping_separation=5.0)  # noqa: E731
     population = Population(QMIX, env, seeds=seeds, replica_kwargs=sweep, **SMALL)
@@ -61,7 +71,7 @@ def test_replicas_may_differ_in_the_coefficients_of_the_targets():
     for replica, seed, kwargs in zip(population.models, seeds, sweep):
         solo = QMIX(env=env(seed), seed=seed, **SMALL, **kwargs)
         solo.learn(300)
-        assert replica._n_updates == solo._n_updates > 0
+        assert replica.n_updates == solo.n_updates > 0
         for mine, theirs in zip(replica.policy.state_dict().values(), solo.policy.state_dict().values()):
             th.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-5)
 
@@ -69,8 +79,11 @@ def test_replicas_may_differ_in_the_coefficients_of_the_targets():
 def test_replicas_must_agree_on_the_update():
     with pytest.raises(ValueError, match=r"replica 1 .* batch_size=8.* must agree"):
         Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"batch_size": 8}])
-    with pytest.raises(ValueError, match=r"replica 1 .* shaping_potential .* share one"):
-        Population(QMIX, lambda seed: make_uav_vec_env(2, seed=seed, shaping_separation=float(seed)), seeds=[0, 1])
+    with pytest.raises(ValueError, match=r"replica 1 .* transforms=.* must agree .* shaping_separation"):
+        env = lambda seed: make_uav_vec_env(2, seed=seed, shaping_separation=float(seed))  # noqa: E731
+        Population(QMIX, env, seeds=[0, 1], reward_transforms={"potential_shaping": 1.0})
+    with pytest.raises(ValueError, match=r"replica 1 .* transforms=\(\('training_cost'"):
+        Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"reward_transforms": {"training_cost": 0.0}}])
     with pytest.raises(ValueError, match="distinct"):
         Population(QMIX, "UAVURLLC-v0", seeds=[0, 0])
     population = Population(QMIX, "UAVURLLC-v0", seeds=[0, 1], replica_kwargs=[{}, {"exploration_final_eps": 0.2}])
@@ -90,9 +103,23 @@ def test_save_and_load_the_population(tmp_path):
     obs = venv.reset()
     for before, after in zip(population.models, loaded.models):
         np.testing.assert_array_equal(before.predict(obs, deterministic=True)[0], after.predict(obs, deterministic=True)[0])
-    loaded.learn(100)  # goes on training
+    loaded.learn(100, reset_num_timesteps=False)  # goes on training, counting on
+    for before, after in zip(population.models, loaded.models):  # (whole rollouts of 2 envs x 20 steps)
+        assert before.num_timesteps + 100 <= after.num_timesteps < before.num_timesteps + 140
     with pytest.raises(FileNotFoundError, match=r"population\.json"):
         Population.load(tmp_path / "nothing")
+
+
+def test_a_loaded_population_keeps_each_replicas_random_stream(tmp_path):
+    """Random actions (before learning_starts) on the same env come from each replica's own stream, also after loading."""
+    same_env = lambda seed: make_uav_vec_env(2, seed=0)  # noqa: E731
+    population = Population(QMIX, same_env, seeds=[0, 1], **{**SMALL, "learning_starts": 10_000})
+    population.learn(40)
+    population.save(tmp_path / "population")
+    loaded = Population.load(tmp_path / "population", QMIX, env=same_env)
+    loaded.learn(200, reset_num_timesteps=False)
+    first, second = (model.replay_buffer.actions[: model.replay_buffer.n_episodes] for model in loaded.models)
+    assert first.shape[0] > 0 and not np.array_equal(first, second)
 
 
 def test_the_benchmark_with_population_gives_the_runs_alone(tmp_path):

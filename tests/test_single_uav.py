@@ -20,7 +20,7 @@ def test_qmix_trains_predicts_saves_and_loads_with_one_uav(tmp_path, mixer, face
         env = make_uav_vec_env(2, seed=0, n_uavs=1)
     model = QMIX(env, mixer=mixer, seed=0, **TINY)
     model.learn(200)
-    assert model._n_updates > 0
+    assert model.n_updates > 0
     single = gym.make("UAVURLLC-v0", n_uavs=1)
     obs, _ = single.reset(seed=3)
     actions, state = model.predict(obs, deterministic=True)

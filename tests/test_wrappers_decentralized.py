@@ -37,7 +37,7 @@ def test_wrapper_on_the_uav_pettingzoo_face():
 def test_gaxnet_qmix_trains_on_the_wrapped_uav_env(wrapper_kwargs):
     model = GAXNetQMIX(PettingZooJointEnv(uav_urllc_v0.parallel_env(), **wrapper_kwargs), batch_size=4, buffer_size=20, seed=0)
     model.learn(200)
-    assert model._n_updates > 0
+    assert model.n_updates > 0
     # the shared observations are stored once, as "own" (the UAV face has a state of its own)
     views = ("others",) if wrapper_kwargs else ()
     assert model.replay_buffer.own_views == views

@@ -26,9 +26,13 @@ UAVURLLC-v0:
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05
   exploration_fraction: 0.05
-  shaping_coef: 1.0
+  reward_transforms:
+    potential_shaping: 1.0
   agent_td_coef: 1.0
-  prioritized_replay: true
+  replay_buffer_class: PrioritizedEpisodeReplayBuffer
+  replay_buffer_kwargs:
+    alpha: 0.6
+    beta: 0.4
   env_kwargs:
     time_feature: true
     shaping_separation: 5.0

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import math
-import weakref
 from typing import NamedTuple
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from torch import nn
 
-from uav_urllc.spaces import other_agents
+from sb3_gaxnet.common.spaces import other_agents
 
 #: Observation keys that a joint env may declare as views of ``own`` (its ``own_views`` attribute):
 #: ``others[n, j] == own[m]`` for agent n's j-th other agent m, and ``state == own.ravel()``.
@@ -74,7 +71,7 @@ class EpisodeReplayBuffer:
             raise ValueError(f"buffer_size must be >= 1 episode, got {buffer_size}")
         if buffer_size < n_envs:
             raise ValueError(f"buffer_size must hold at least n_envs={n_envs} episodes, got {buffer_size}")
-        self.buffer_size, self.max_episode_steps, self.n_envs = buffer_size, max_episode_steps, n_envs
+        self.buffer_size, self.max_episode_steps = buffer_size, max_episode_steps
         self.device = th.device(device)
         self.obs_shapes = {key: space.shape for key, space in observation_space.spaces.items()}
         self.n_agents = len(action_space.nvec)
@@ -91,32 +88,62 @@ class EpisodeReplayBuffer:
         self.lengths = np.zeros(buffer_size, np.int64)
         self.writes = np.zeros(buffer_size, np.int64)  #: how many episodes each slot has held (see EpisodeValueCache)
         self.pos, self.full = 0, False
-        # Episodes in progress, one per environment.
-        self._obs = {key: np.zeros((n_envs, steps + 1, *shape), np.float32) for key, shape in stored.items()}
+        self.set_n_envs(n_envs)
+
+    def set_n_envs(self, n_envs: int) -> None:
+        """Step ``n_envs`` environments in parallel from now on; the episodes in progress are dropped."""
+        if not 1 <= n_envs <= self.buffer_size:
+            raise ValueError(f"n_envs must be in [1, buffer_size={self.buffer_size}], got {n_envs}")
+        self.n_envs, steps = n_envs, self.max_episode_steps
+        self._obs = {
+            key: np.zeros((n_envs, steps + 1, *value.shape[2:]), np.float32) for key, value in self.observations.items()
+        }
         self._actions = np.zeros((n_envs, steps, self.n_agents), np.int64)
         self._rewards = np.zeros((n_envs, steps), np.float32)
         self._terminated = np.zeros((n_envs, steps), np.float32)
-        self._agent_rewards = np.zeros((n_envs, steps, self.n_agents), np.float32) if agent_rewards else None
+        self._agent_rewards = None if self.agent_rewards is None else np.zeros((n_envs, steps, self.n_agents), np.float32)
         self._t = np.zeros(n_envs, np.int64)
 
-    def fits(
+    def mismatch(
         self,
         observation_space: spaces.Dict,
         action_space: spaces.MultiDiscrete,
         own_views: tuple[str, ...] = (),
         agent_rewards: bool = False,
-    ) -> bool:
-        """Whether this buffer stores episodes of an env with these spaces and views (same shapes, same number of
-        agents), with each agent's reward where ``agent_rewards``."""
+    ) -> str | None:
+        """Why this buffer cannot store episodes of an env with these spaces and views (other shapes, another number
+        of agents, other views, no agent rewards where ``agent_rewards`` is asked), or None where it can."""
         shapes = {key: space.shape for key, space in observation_space.spaces.items()}
         views = tuple(key for key in OWN_VIEWS if key in own_views)
-        same = shapes == self.obs_shapes and len(action_space.nvec) == self.n_agents and views == self.own_views
-        return same and (self.agent_rewards is not None or not agent_rewards)
+        if shapes != self.obs_shapes or len(action_space.nvec) != self.n_agents:
+            return (
+                f"it holds episodes of {self.n_agents} agents with observation shapes {self.obs_shapes}, not "
+                f"{len(action_space.nvec)} agents and {shapes}"
+            )
+        if views != self.own_views:
+            return f"it rebuilds the views {self.own_views} of 'own', not {views}"
+        if agent_rewards and self.agent_rewards is None:
+            return "it holds no agent rewards"
+        return None
 
     def __setstate__(self, state: dict) -> None:
         """Unpickle, also a buffer saved before it could store agent rewards or counted its writes."""
         writes = np.ones(len(state["lengths"]), np.int64)
         self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, "writes": writes, **state})
+
+    def _check_finite(self, obs: dict[str, np.ndarray], rewards: np.ndarray, agent_rewards: np.ndarray | None) -> None:
+        """Raise if a reward or an observation is NaN or infinite (it would turn the networks' weights NaN)."""
+        values = {"reward": rewards, "agent_rewards": agent_rewards, **{f"observation {key!r}": obs[key] for key in obs}}
+        for name, value in values.items():
+            if value is None:
+                continue
+            finite = np.isfinite(np.asarray(value, dtype=np.float64).reshape(self.n_envs, -1)).all(axis=1)
+            if not finite.all():
+                env = int(np.flatnonzero(~finite)[0])
+                raise ValueError(
+                    f"env {env} gave a non-finite {name} at step {int(self._t[env])} of its episode "
+                    f"({np.asarray(value)[env].tolist()}); the replay takes finite rewards and observations only"
+                )
 
     def _check_views(self, obs: dict[str, np.ndarray]) -> None:
         """Raise if an observation declared a view of ``own`` is not one (the env's ``own_views`` is wrong)."""
@@ -169,6 +196,7 @@ class EpisodeReplayBuffer:
                 f"an episode ran past max_episode_steps={self.max_episode_steps}; give the env a time limit "
                 "(or a max_episode_steps attribute) that matches its longest episode"
             )
+        self._check_finite(obs, rewards, agent_rewards)
         self._check_views(obs)
         for key in self._obs:
             self._obs[key][envs, t] = obs[key]
@@ -209,16 +237,25 @@ class EpisodeReplayBuffer:
         self.full = self.full or self.pos + envs.size >= self.buffer_size
         self.pos = (self.pos + envs.size) % self.buffer_size
 
-    def sample(self, batch_size: int) -> EpisodeBatch:
-        """``batch_size`` distinct episodes, uniformly, trimmed to the longest one among them."""
+    def sample(self, batch_size: int, progress: float = 0.0) -> EpisodeBatch:
+        """``batch_size`` distinct episodes, uniformly, trimmed to the longest one among them.
+
+        :param progress: the fraction of the training run done, in [0, 1] (unused here; a prioritised buffer
+            anneals its importance sampling with it)
+        """
         self._check_batch(batch_size)
-        return self._batch(np.random.choice(self.n_episodes, batch_size, replace=False))
+        return self.batch_at(np.random.choice(self.n_episodes, batch_size, replace=False))
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Nothing: uniform replay has no priorities (:class:`PrioritizedEpisodeReplayBuffer` sets them)."""
 
     def _check_batch(self, batch_size: int) -> None:
         if batch_size > self.n_episodes:
             raise ValueError(f"cannot sample {batch_size} episodes from a buffer holding {self.n_episodes}")
 
-    def _batch(self, index: np.ndarray, weights: np.ndarray | None = None) -> EpisodeBatch:
+    def batch_at(self, index: np.ndarray, weights: np.ndarray | None = None) -> EpisodeBatch:
+        """The stored episodes at ``index`` as a batch, trimmed to the longest one among them (``weights``: their
+        importance-sampling weights, if any)."""
         steps = int(self.lengths[index].max())
         to_tensor = lambda array: th.as_tensor(array, device=self.device)  # noqa: E731
         mask = (np.arange(steps)[None, :] < self.lengths[index, None]).astype(np.float32)
@@ -252,16 +289,23 @@ class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
     The other parameters are :class:`EpisodeReplayBuffer`'s.
 
     :param alpha: how much priorities count (0: uniform)
+    :param beta: the importance-sampling exponent at the start of training; it rises linearly to 1 (full
+        correction) over the run (:meth:`sample`'s ``progress``)
     :param priority_eps: added to every priority, so that every episode can be drawn
     """
 
-    def __init__(self, *args, alpha: float = 0.6, priority_eps: float = 1e-3, **kwargs) -> None:
+    def __init__(self, *args, alpha: float = 0.6, beta: float = 0.4, priority_eps: float = 1e-3, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if not 0.0 <= alpha <= 1.0:
-            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-        self.alpha, self.priority_eps = alpha, priority_eps
+        for name, value in (("alpha", alpha), ("beta", beta)):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value}")
+        self.alpha, self.beta, self.priority_eps = alpha, beta, priority_eps
         self.priorities = np.zeros(self.buffer_size, np.float64)
         self.max_priority = 1.0
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, also a buffer saved before it held its importance-sampling exponent (the old default)."""
+        super().__setstate__({"beta": 0.4, **state})
 
     def _store(self, envs: np.ndarray) -> None:
         slots = (self.pos + np.arange(envs.size)) % self.buffer_size
@@ -273,16 +317,18 @@ class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
         scaled = self.priorities[: self.n_episodes] ** self.alpha
         return scaled / scaled.sum()
 
-    def sample(self, batch_size: int, beta: float = 1.0) -> EpisodeBatch:
+    def sample(self, batch_size: int, progress: float = 0.0) -> EpisodeBatch:
         """``batch_size`` distinct episodes drawn by priority, with importance-sampling ``weights``.
 
-        :param beta: the importance-sampling exponent (1 corrects the bias fully)
+        :param progress: the fraction of the training run done, in [0, 1]: the importance-sampling exponent is
+            ``beta + (1 - beta) * progress`` (1 corrects the bias fully)
         """
         self._check_batch(batch_size)
+        beta = self.beta + (1.0 - self.beta) * progress
         probabilities = self.probabilities()
         index = np.random.choice(self.n_episodes, batch_size, replace=False, p=probabilities)
         weights = (self.n_episodes * probabilities[index]) ** (-beta)
-        return self._batch(index, weights / weights.max())
+        return self.batch_at(index, weights / weights.max())
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         """Set the priorities of the episodes at ``indices`` (e.g. their mean absolute TD errors)."""
@@ -293,65 +339,19 @@ class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
         self.max_priority = max(self.max_priority, float(priorities.max()))
 
 
-class EpisodeValueCache:
-    """What a network that changes rarely (the target network) computes from stored episodes, kept per buffer
-    slot and reused while neither the network nor the slot's episode changes.
+#: The replay buffers by name (``replay_buffer_class`` may name one, as a Zoo file does).
+REPLAY_BUFFERS: dict[str, type[EpisodeReplayBuffer]] = {
+    "EpisodeReplayBuffer": EpisodeReplayBuffer,
+    "PrioritizedEpisodeReplayBuffer": PrioritizedEpisodeReplayBuffer,
+}
 
-    Between two target updates the target network is fixed, and a batch's episodes are mostly episodes an
-    earlier batch already drew: :meth:`unroll` runs the network only over the episodes of a batch it has not
-    seen since the network last changed (about a fifth of them with this package's settings) and gathers the
-    rest. An entry is valid while the slot's write count (:attr:`EpisodeReplayBuffer.writes`) and the
-    network's parameters (compared whole with those it was computed with, so that any change counts: a
-    target update, ``load_state_dict``, an edit by hand) are unchanged. Above :attr:`max_bytes` (a large buffer
-    of many agents) nothing is kept and every call runs the network.
-    """
 
-    max_bytes = 256 * 2**20
-
-    def __init__(self) -> None:
-        self._values: th.Tensor | None = None  # (buffer_size, T + 1, ...): each slot's entry
-        self._writes: np.ndarray | None = None  # each slot's write count when its entry was computed (-1: none)
-        self._buffer: weakref.ref | None = None
-        self._weights: th.Tensor | None = None  # the network's parameters, flat, when the entries were computed
-
-    def __getstate__(self) -> dict:
-        return {}  # nothing kept survives a copy or a pickle: it is rebuilt from the next batches
-
-    def __setstate__(self, state: dict) -> None:
-        self.__init__()
-
-    def unroll(self, network: nn.Module, buffer: EpisodeReplayBuffer, batch: EpisodeBatch) -> th.Tensor:
-        """``network.unroll(batch.observations, batch.actions)``, from the kept entries where they are valid."""
-        obs, actions, index = batch.observations, batch.actions, batch.indices
-        if index is None:  # not a batch of the buffer's episodes
-            return network.unroll(obs, actions)
-        weights = th.cat([parameter.detach().reshape(-1) for parameter in network.parameters()])
-        same_buffer = self._buffer is not None and self._buffer() is buffer
-        if not same_buffer or self._weights is None or not th.equal(weights, self._weights):
-            # another buffer or other weights (a target update): nothing kept is valid
-            self._buffer, self._weights, self._values = weakref.ref(buffer), weights, None
-        if self._values is not None and self._values.numel() * self._values.element_size() > self.max_bytes:
-            self._values = None  # the limit was lowered since
-        kept = self._values is not None  # (a table made for this network and buffer)
-        stale = np.flatnonzero(self._writes[index] != buffer.writes[index]) if kept else np.arange(len(index))
-        if stale.size == len(index):
-            computed = network.unroll(obs, actions)
-        elif stale.size:
-            rows = th.as_tensor(stale, device=actions.device)
-            computed = network.unroll({key: value[rows] for key, value in obs.items()}, actions[rows])
-        if stale.size:
-            if not kept and not self._make_room(buffer, computed):
-                return computed  # (the whole batch)
-            self._values[th.as_tensor(index[stale], device=actions.device), : computed.shape[1]] = computed
-            self._writes[index[stale]] = buffer.writes[index[stale]]
-        return self._values[th.as_tensor(index, device=actions.device), : actions.shape[1] + 1]
-
-    def _make_room(self, buffer: EpisodeReplayBuffer, computed: th.Tensor) -> bool:
-        """Make the table, an entry per slot shaped like ``computed``'s (the whole batch), with nothing kept yet;
-        whether it fits."""
-        shape = (buffer.buffer_size, buffer.max_episode_steps + 1, *computed.shape[2:])
-        if math.prod(shape) * computed.element_size() > self.max_bytes:
-            return False
-        self._values = computed.new_zeros(shape)
-        self._writes = np.full(buffer.buffer_size, -1, np.int64)
-        return True
+def step_agent_rewards(infos: list[dict]) -> np.ndarray:
+    """The ``"agent_rewards"`` of every env's step info, ``(n_envs, N)``, or a clear error where they are missing."""
+    missing = [i for i, info in enumerate(infos) if "agent_rewards" not in info]
+    if missing:
+        raise ValueError(
+            f"agent_td_coef > 0 needs each agent's part of the reward in the step infos ('agent_rewards', (N,)); the infos "
+            f"of envs {missing} have none (the UAV task and PettingZooJointEnv give them)"
+        )
+    return np.stack([np.asarray(info["agent_rewards"], dtype=np.float32) for info in infos])

@@ -16,11 +16,11 @@ HOOK = "episode_metrics_callback"
 
 
 def declared_attribute(env: VecEnv, name: str):
-    """The attribute ``name`` of ``env``'s first environment, or None if it has none."""
-    try:
-        return env.get_attr(name, indices=0)[0]
-    except AttributeError:
+    """The attribute ``name`` of ``env``'s first environment, or None if it has none (asked with ``has_attr`` first,
+    so that a ``SubprocVecEnv``'s worker is never sent a ``get_attr`` it would die of)."""
+    if not env.has_attr(name):
         return None
+    return env.get_attr(name, indices=0)[0]
 
 
 def declared_callbacks(env: VecEnv | None) -> list[BaseCallback]:

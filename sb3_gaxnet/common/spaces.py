@@ -12,8 +12,6 @@ import dataclasses
 import numpy as np
 from gymnasium import spaces
 
-from uav_urllc.spaces import other_agents
-
 REQUIRED_KEYS = ("own", "others", "observable", "state")
 OPTIONAL_KEYS = ("action_mask",)
 
@@ -22,6 +20,15 @@ CONTRACT = (
     "state (D_state,) and optionally action_mask (N, A), and a MultiDiscrete([A] * N) action space "
     "(wrap a PettingZoo parallel env with sb3_gaxnet.PettingZooJointEnv to get one)"
 )
+
+
+def other_agents(n_agents: int) -> np.ndarray:
+    """The contract's pair index, ``(N, N-1)``: row n lists agent n's other agents in increasing order, so that
+    ``others[..., n, j, :]`` and ``observable[..., n, j]`` describe agent ``m = j + (j >= n)``."""
+    if n_agents < 1:
+        raise ValueError(f"n_agents must be >= 1, got {n_agents}")
+    j = np.arange(n_agents - 1)[None, :]
+    return j + (j >= np.arange(n_agents)[:, None])
 
 
 @dataclasses.dataclass(frozen=True)

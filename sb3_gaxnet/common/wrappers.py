@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from uav_urllc.spaces import other_agents
+from sb3_gaxnet.common.spaces import other_agents
 
 PairFeatures = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
 """``pair_features(own, n) -> (others, observable)``: see :class:`PettingZooJointEnv`."""
@@ -42,7 +42,7 @@ class PettingZooJointEnv(gym.Env):
     """A cooperative PettingZoo ``ParallelEnv`` as one Gymnasium env with the joint contract.
 
     Agents are ``env.possible_agents`` in order, agent n the n-th; agent n's j-th other agent is
-    ``m = j + (j >= n)`` (the others in increasing order, :func:`uav_urllc.spaces.other_agents`).
+    ``m = j + (j >= n)`` (the others in increasing order, :func:`sb3_gaxnet.common.spaces.other_agents`).
 
     **Observation**, a ``Dict`` of float32 boxes:
 

@@ -1,0 +1,144 @@
+"""Reward transforms: changes of the reward a value learner trains on, as parts of the learning rule.
+
+A transform turns the rewards of a batch of stored episodes into the rewards the targets use; the
+evaluated return, the logs and the results always see the env's reward. Each has a coefficient (0 turns
+it off), a term (a function of a batch of joint observations), and the name of the env attribute that
+declares that term, so the same constructor call is right for every env: where the env declares no such
+term and none is given, a transform with a coefficient > 0 is refused with a clear error.
+
+.. code-block:: python
+
+    GAXNetQMIX("UAVURLLC-v0", reward_transforms={"potential_shaping": 1.0})  # by name, as a Zoo file does
+    GAXNetQMIX("UAVURLLC-v0", reward_transforms=[PotentialShaping(1.0), TrainingCost(0.5, term=my_cost)])
+
+A transform's coefficient is a loss coefficient under its :attr:`~RewardTransform.name`: the replicas of a
+:class:`sb3_gaxnet.Population` may differ in it. A new transform is a subclass with a ``name``, a
+``declared`` attribute and :meth:`~RewardTransform.apply`, added to :data:`REWARD_TRANSFORMS`
+(``docs/architecture.rst``, "How to add a learning-rule option").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, ClassVar
+
+import torch as th
+
+from sb3_gaxnet.common.buffers import EpisodeBatch
+from sb3_gaxnet.common.callbacks import declared_attribute
+
+Term = Callable[[dict[str, th.Tensor]], th.Tensor]
+
+
+class RewardTransform:
+    """A change of the training reward with coefficient ``coef`` (>= 0, finite) and term ``term``.
+
+    :param coef: how much of the term enters the training reward (0: none)
+    :param term: a function of a batch of joint observations (torch tensors ``(..., *shape)`` per key) to
+        ``(...)``, with a ``per_agent`` method to ``(..., N)`` for the per-agent TD loss; default: the one
+        the env declares (its :attr:`declared` attribute)
+    """
+
+    #: The transform's key in a ``reward_transforms`` mapping and among the loss coefficients.
+    name: ClassVar[str]
+    #: The env attribute that declares the term.
+    declared: ClassVar[str]
+    #: The :class:`~sb3_gaxnet.common.buffers.EpisodeBatch` fields :meth:`apply` reads (besides the rewards).
+    fields: ClassVar[tuple[str, ...]] = ("observations",)
+
+    def __init__(self, coef: float, term: Term | None = None) -> None:
+        if not isinstance(coef, (int, float)) or not math.isfinite(coef) or coef < 0:
+            raise ValueError(f"the {self.name} coefficient must be a finite number >= 0, got {coef!r}")
+        self.coef, self.term = float(coef), term
+
+    def __repr__(self) -> str:
+        term = "" if self.term is None else f", term={self.term!r}"
+        return f"{type(self).__name__}({self.coef}{term})"
+
+    def bind(self, env: Any) -> RewardTransform:
+        """This transform with its term: the one given, else the one ``env`` (a ``VecEnv`` or None) declares.
+
+        :raises ValueError: the coefficient is > 0 and there is no term
+        """
+        term = self.term if self.term is not None or env is None else declared_attribute(env, self.declared)
+        if term is None and self.coef > 0:
+            raise ValueError(
+                f"{self!r} needs a {self.declared}: pass term=..., or use an env that declares one (a {self.declared} "
+                "attribute)"
+            )
+        return type(self)(self.coef, term)
+
+    def values(self, observations: dict[str, th.Tensor], per_agent: bool) -> th.Tensor:
+        """The term of every observation row: ``(B, T+1, N)`` per agent, else ``(B, T+1, 1)``."""
+        if not per_agent:
+            return self.term(observations).unsqueeze(-1)
+        if not callable(getattr(self.term, "per_agent", None)):
+            raise ValueError(
+                f"agent_td_coef > 0 needs per-agent terms of the training reward: {self.term!r} has no "
+                "per_agent(observations) method giving each agent's term, (..., N)"
+            )
+        return self.term.per_agent(observations)
+
+    def apply(
+        self, rewards: th.Tensor, batch: EpisodeBatch, coef: float | th.Tensor, gamma: float | th.Tensor, per_agent: bool
+    ) -> th.Tensor:
+        """The training rewards after this transform, given the rewards before it (``(B, T, 1)``, or ``(B, T, N)``
+        ``per_agent``) and the coefficients (floats, or 0-d tensors under ``vmap``)."""
+        raise NotImplementedError
+
+
+class PotentialShaping(RewardTransform):
+    """Potential-based shaping (Ng, Harada and Russell 1999): r + c (gamma Phi(s') - Phi(s)), with Phi(s') = 0
+    after a termination; it leaves the optimal policies unchanged. The UAV task declares
+    ``-sum_n max(d_n - d_c, 0) / L`` (and a separation term with ``shaping_separation``)."""
+
+    name = "potential_shaping"
+    declared = "shaping_potential"
+    fields = ("observations", "terminated")
+
+    def apply(self, rewards, batch, coef, gamma, per_agent):
+        phi = self.values(batch.observations, per_agent)
+        return rewards + coef * (gamma * (1.0 - batch.terminated) * phi[:, 1:] - phi[:, :-1])
+
+
+class TrainingCost(RewardTransform):
+    """A training cost (beyond the paper): r - k C(s'). Unlike shaping this changes what is optimal, toward
+    less of what C counts; the UAV task declares its collisions, priced as its reward prices them, so that
+    a collision counts 1 + k times in training."""
+
+    name = "training_cost"
+    declared = "training_cost"
+
+    def apply(self, rewards, batch, coef, gamma, per_agent):
+        return rewards - coef * self.values(batch.observations, per_agent)[:, 1:]
+
+
+#: The transforms by name (``reward_transforms`` may map these names to coefficients).
+REWARD_TRANSFORMS: dict[str, type[RewardTransform]] = {cls.name: cls for cls in (PotentialShaping, TrainingCost)}
+
+
+def make_reward_transforms(spec: Mapping[str, float] | Sequence[RewardTransform] | None) -> tuple[RewardTransform, ...]:
+    """The transforms ``spec`` describes: None (none), a mapping of :data:`REWARD_TRANSFORMS` names to
+    coefficients (``{"potential_shaping": 1.0}``), or a sequence of :class:`RewardTransform`. Applied in order.
+
+    :raises ValueError: an unknown name, something that is not a transform, or two transforms of one name
+    """
+    if spec is None:
+        return ()
+    if isinstance(spec, Mapping):
+        unknown = sorted(set(spec) - set(REWARD_TRANSFORMS))
+        if unknown:
+            raise ValueError(f"unknown reward transforms {unknown}; the known ones are {sorted(REWARD_TRANSFORMS)}")
+        transforms = tuple(REWARD_TRANSFORMS[name](coef) for name, coef in spec.items())
+    elif isinstance(spec, Sequence) and not isinstance(spec, str):
+        transforms = tuple(spec)
+    else:
+        raise ValueError(f"reward_transforms must be a mapping of names to coefficients or a list of transforms, got {spec!r}")
+    for transform in transforms:
+        if not isinstance(transform, RewardTransform):
+            raise ValueError(f"reward_transforms must hold RewardTransform objects, got {transform!r}")
+    names = [transform.name for transform in transforms]
+    if len(set(names)) != len(names):
+        raise ValueError(f"reward_transforms may hold each transform once, got {names}")
+    return transforms
