@@ -15,7 +15,11 @@ numbers with the machine. Nothing here is a test: run it by hand.
 * the cost of one GAXNet update against the batch of episodes (1 to 320), the bound on what training
   several replicas as one batched computation can save here, and the wall time of populations of
   R = 1, 2, 5, 10 GAXNet replicas (:class:`sb3_gaxnet.Population`) relative to a single model;
+* an iteration of the recommended configuration (``zoo_configs/gaxnet_qmix_tuned.yml``), split into acting,
+  update and the rest;
 * ``--full-run``: the wall time of the paper's whole run (5 000 iterations), measured.
+
+Each section prints as it ends; ``--quick`` is a first look (short measurements, no scaling sections).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from collections.abc import Callable
 import numpy as np
 
 
-def _rate(work: Callable[[], int], min_seconds: float) -> float:
+def rate(work: Callable[[], int], min_seconds: float) -> float:
     """Units of work per second: repeat ``work`` (which returns the units it did) for ``min_seconds``."""
     work()  # warm-up
     done, start = 0, time.perf_counter()
@@ -56,7 +60,7 @@ def bench_envs(seconds: float) -> dict[str, float]:
         env.reset()
         return 20 * n
 
-    results["gymnasium UAVURLLC-v0"] = _rate(single, seconds)
+    results["gymnasium UAVURLLC-v0"] = rate(single, seconds)
 
     pz = uav_urllc_v0.parallel_env()
 
@@ -66,7 +70,7 @@ def bench_envs(seconds: float) -> dict[str, float]:
             pz.step({agent: int(a) for agent, a in zip(pz.agents, rng.integers(0, 8, n))})
         return 20 * n
 
-    results["pettingzoo uav_urllc_v0"] = _rate(parallel, seconds)
+    results["pettingzoo uav_urllc_v0"] = rate(parallel, seconds)
 
     for batch in (1, 64, 1024):
         core = UAVURLLCCore(num_envs=batch)
@@ -80,7 +84,7 @@ def bench_envs(seconds: float) -> dict[str, float]:
                 core.joint_observation()
             return 20 * batch * n
 
-        results[f"batched core B={batch}"] = _rate(batched, seconds)
+        results[f"batched core B={batch}"] = rate(batched, seconds)
 
     venv = UAVURLLCVecEnv(1024)
     venv.seed(0)
@@ -92,7 +96,7 @@ def bench_envs(seconds: float) -> dict[str, float]:
             venv.step(vec_actions[t])
         return 20 * 1024 * n
 
-    results["SB3 VecEnv B=1024"] = _rate(sb3_vec, seconds)
+    results["SB3 VecEnv B=1024"] = rate(sb3_vec, seconds)
 
     envs = [gym.make("UAVURLLC-v0") for _ in range(1024)]
     for i, e in enumerate(envs):
@@ -106,9 +110,9 @@ def bench_envs(seconds: float) -> dict[str, float]:
             e.reset()
         return 20 * 1024 * n
 
-    results["loop over 1024 single envs"] = _rate(loop, seconds)
+    results["loop over 1024 single envs"] = rate(loop, seconds)
     results["ratio batched B=1024 / loop"] = results["batched core B=1024"] / results["loop over 1024 single envs"]
-    return results
+    return {f"{k} [agent-steps/s]" if "ratio" not in k else k: v for k, v in results.items()}
 
 
 def matmul_peak(seconds: float, size: int = 512) -> float:
@@ -123,10 +127,10 @@ def matmul_peak(seconds: float, size: int = 512) -> float:
             a @ b
         return 10
 
-    return _rate(matmul, seconds) * 2 * size**3 / 1e9
+    return rate(matmul, seconds) * 2 * size**3 / 1e9
 
 
-def _flops(work: Callable[[], int]) -> int:
+def flops(work: Callable[[], int]) -> int:
     """FLOPs of one call of ``work``, counted by torch's ``FlopCounterMode`` (matrix products only)."""
     from torch.utils.flop_counter import FlopCounterMode
 
@@ -155,19 +159,19 @@ def bench_training(seconds: float) -> dict[str, float]:
             return 1
 
         # the whole update: the target network unrolled over the batch too (nothing kept from earlier updates)
-        model._target_cache.max_bytes = 0
-        rate = _rate(update, seconds)
-        flops = _flops(update)
-        results[f"{policy}: updates/s (batch 64 episodes)"] = rate
-        results[f"{policy}: ms per update"] = 1000.0 / rate
-        results[f"{policy}: GFLOP per update"] = flops / 1e9
-        results[f"{policy}: achieved GFLOP/s"] = flops * rate / 1e9
+        model.target_value_cache.max_bytes = 0
+        updates = rate(update, seconds)
+        work = flops(update)
+        results[f"{policy}: updates/s (batch 64 episodes)"] = updates
+        results[f"{policy}: ms per update"] = 1000.0 / updates
+        results[f"{policy}: GFLOP per update"] = work / 1e9
+        results[f"{policy}: achieved GFLOP/s"] = work * updates / 1e9
         peak = results["dense matmul peak [GFLOP/s]"]
-        results[f"{policy}: update time / matmul-peak time of its FLOPs"] = peak / (flops * rate / 1e9)
+        results[f"{policy}: update time / matmul-peak time of its FLOPs"] = peak / (work * updates / 1e9)
         _, in_training = update_in_training(policy)
         results[f"{policy}: ms per update in training (target values kept)"] = in_training
         results[f"{policy}: update in training / matmul-peak time of the whole update's FLOPs"] = (
-            in_training / 1000.0 / (flops / 1e9 / peak)
+            in_training / 1000.0 / (work / 1e9 / peak)
         )
         agents = decentralized_agents(model.policy)
         obs = {key: value[0] for key, value in model.env.reset().items()}
@@ -177,7 +181,7 @@ def bench_training(seconds: float) -> dict[str, float]:
             agent.act(local, np.zeros(3, dtype=np.float32))
             return 1
 
-        results[f"{policy}: one agent's decision [ms]"] = 1000.0 / _rate(decide, seconds)
+        results[f"{policy}: one agent's decision [ms]"] = 1000.0 / rate(decide, seconds)
     return results
 
 
@@ -205,6 +209,41 @@ def update_in_training(policy: str, stored: int = 2000, episodes: int = 100) -> 
     return 1000.0 * (time.perf_counter() - start) / episodes, 1000.0 * sum(spent) / len(spent)
 
 
+def iteration_split(zoo_file: str = "gaxnet_qmix_tuned", iterations: int = 10) -> dict[str, float]:
+    """ms per training iteration of a Zoo file's configuration (the recommended one by default: 8 envs, an episode
+    each, then 16 updates of 64 episodes), split into acting (the rollout: the policy, the env steps, the replay),
+    the update (``train``) and the rest (callbacks, logging, the loop), once the replay holds 100 episodes."""
+    from sb3_gaxnet import GAXNetQMIX
+    from sb3_gaxnet.zoo import constructor_arguments, load_hyperparams
+    from uav_urllc import make_uav_vec_env
+
+    arguments, n_envs, env_kwargs = constructor_arguments(load_hyperparams(zoo_file, "UAVURLLC-v0"))
+    model = GAXNetQMIX(env=make_uav_vec_env(n_envs, seed=0, **env_kwargs), seed=0, device="cpu", **arguments)
+    model.learn(20 * 100)  # the replay holds 100 episodes; updates run
+    spent: dict[str, list[float]] = {"collect_rollouts": [], "train": []}
+    for name in spent:
+        method = getattr(model, name)
+
+        def timed(*args, method=method, record=spent[name].append, **kwargs):
+            start = time.perf_counter()
+            result = method(*args, **kwargs)
+            record(time.perf_counter() - start)
+            return result
+
+        setattr(model, name, timed)
+    start = time.perf_counter()
+    model.learn(20 * n_envs * iterations, reset_num_timesteps=False)
+    total = 1000.0 * (time.perf_counter() - start) / iterations
+    acting, update = (1000.0 * sum(spent[name]) / iterations for name in ("collect_rollouts", "train"))
+    label = f"{zoo_file} ({n_envs} envs, {model.gradient_steps} updates of {model.batch_size} per iteration)"
+    return {
+        f"{label}: ms per iteration": total,
+        f"{label}: acting [ms]": acting,
+        f"{label}: update [ms]": update,
+        f"{label}: rest [ms]": total - acting - update,
+    }
+
+
 def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320)) -> dict[str, float]:
     """ms per GAXNet update against the batch of episodes: what a population of R replicas trained as one
     batched computation could at best save on this machine (R replicas at batch 64 are one update at
@@ -215,7 +254,7 @@ def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320
     env = make_uav_vec_env(16, seed=0)
     model = GAXNetQMIX("GAXNetPolicy", env, buffer_size=5000, learning_starts=10**9, seed=0, device="cpu")
     model.learn(20 * max(batches))  # fill the buffer; no update before learning_starts
-    model._target_cache.max_bytes = 0  # whole updates (the same batches again would find their target values kept)
+    model.target_value_cache.max_bytes = 0  # whole updates (the same batches again would find their target values kept)
     results = {}
     for batch in batches:
 
@@ -223,7 +262,7 @@ def batch_scaling(seconds: float, batches: tuple[int, ...] = (1, 8, 64, 128, 320
             model.train(1, batch)
             return 1
 
-        results[f"GAXNetPolicy: ms per update at batch {batch}"] = 1000.0 / _rate(update, seconds)
+        results[f"GAXNetPolicy: ms per update at batch {batch}"] = 1000.0 / rate(update, seconds)
     return results
 
 
@@ -270,24 +309,34 @@ def main(argv: list[str] | None = None) -> None:
 
     parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.throughput", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    parser.add_argument("--quick", action="store_true", help="a first look: 0.5 s per figure, no batch or population scaling")
     parser.add_argument("--skip-training", action="store_true")
     parser.add_argument("--full-run", action="store_true", help="also time the paper's full run (GAXNet, about 10 min)")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
+    seconds = 0.5 if args.quick else args.seconds
     torch.set_num_threads(1)
     machine = f"{platform.processor() or platform.machine()}, {platform.system()}, Python {platform.python_version()}"
     machine += f", torch {torch.__version__}"
-    print(f"# machine: {machine}; torch threads: {torch.get_num_threads()}")
-    results = {f"{k} [agent-steps/s]" if "ratio" not in k else k: v for k, v in bench_envs(args.seconds).items()}
+    print(f"# machine: {machine}; torch threads: {torch.get_num_threads()}", flush=True)
+    sections: list[tuple[str, Callable[[], dict[str, float]]]] = [("environments", lambda: bench_envs(seconds))]
     if not args.skip_training:
-        results.update(bench_training(args.seconds))
-        results.update(batch_scaling(args.seconds))
-        results.update(bench_population())
+        sections += [
+            ("an iteration of the recommended configuration", iteration_split),
+            ("training and updates per policy", lambda: bench_training(seconds)),
+        ]
+        if not args.quick:
+            sections += [("update against the batch", lambda: batch_scaling(seconds)), ("populations", bench_population)]
     if args.full_run:
-        results.update(full_run("GAXNetPolicy", "gaxnet_qmix"))
-    width = max(len(key) for key in results)
-    for key, value in results.items():
-        print(f"{key:<{width}}  {value:>14,.2f}")
+        sections.append(("the paper's full run", lambda: full_run("GAXNetPolicy", "gaxnet_qmix")))
+    results: dict[str, float] = {}
+    for title, section in sections:
+        print(f"## {title} ...", flush=True)
+        figures = section()
+        width = max(len(key) for key in figures)
+        for key, value in figures.items():
+            print(f"{key:<{width}}  {value:>14,.2f}", flush=True)
+        results.update(figures)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": machine, **results}, f, indent=2)

@@ -40,15 +40,15 @@ peak = bench.matmul_peak(args.seconds)
 for policy in ("GAXNetPolicy", "AttentionPolicy", "RNNPolicy"):
     model = GAXNetQMIX(policy, make_uav_vec_env(8, seed=0), batch_size=64, buffer_size=5000, seed=0, device="cpu")
     model.learn(64 * 20 + 20 * 8)  # 72 episodes: the replay holds a batch
-    if hasattr(model, "_target_cache"):  # whole updates: repeated batches would find their target values kept
-        model._target_cache.max_bytes = 0
+    if hasattr(model, "target_value_cache"):  # whole updates: repeated batches would find their target values kept
+        model.target_value_cache.max_bytes = 0
 
     def update(model=model) -> int:
         model.train(1, 64)
         return 1
 
-    seconds = 1.0 / bench._rate(update, args.seconds)
-    flops = bench._flops(update)
+    seconds = 1.0 / bench.rate(update, args.seconds)
+    flops = bench.flops(update)
     print(
         f"{policy}: {seconds * 1e3:.1f} ms, {flops / 1e9:.2f} GFLOP, {flops / seconds / 1e9:.1f} GFLOP/s, "
         f"matmul peak {peak:.0f} GFLOP/s, {seconds / (flops / 1e9 / peak):.2f}x the peak's time"

@@ -47,3 +47,45 @@ def test_the_metrics_callback_serves_any_sb3_algorithm(tmp_path):
     model.learn(200, callback=URLLCMetricsCallback(), log_interval=1)
     header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
     assert "rollout/ep_in_range_frac" in header and "rollout/ep_collisions_mean" in header
+
+
+ROOT = PACKAGE.parent
+
+
+def test_common_imports_no_task_package():
+    for path in (PACKAGE / "common").glob("*.py"):
+        assert not any(name.split(".")[0] == "uav_urllc" for name in _imports(path)), path.name
+
+
+def _private_members() -> set[str]:
+    """The ``_name`` members of GAXNetQMIX (SB3's included), of a built model, and of the episode buffers."""
+    from sb3_gaxnet import GAXNetQMIX
+    from sb3_gaxnet.common.buffers import PrioritizedEpisodeReplayBuffer
+
+    model = GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), replay_buffer_class=PrioritizedEpisodeReplayBuffer)
+    names = {*dir(GAXNetQMIX), *vars(model), *dir(PrioritizedEpisodeReplayBuffer), *vars(model.replay_buffer)}
+    return {name for name in names if name.startswith("_") and not name.startswith("__")}
+
+
+def test_no_file_outside_the_algorithm_uses_its_private_members():
+    private = _private_members()
+    assert {"_setup_learn", "_n_updates", "_store", "_maybe_update_target"} <= private
+    files = [*PACKAGE.rglob("*.py"), *(ROOT / "scripts").rglob("*.py"), *(ROOT / "tests").rglob("*.py")]
+    found = []
+    for path in files:
+        if (PACKAGE / "gaxnet_qmix") in path.parents or path.parent == PACKAGE / "common" and path.stem == "buffers":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr in private:
+                owner = node.value
+                if not (isinstance(owner, ast.Name) and owner.id in ("self", "cls")) and not (
+                    isinstance(owner, ast.Call) and isinstance(owner.func, ast.Name) and owner.func.id == "super"
+                ):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} .{node.attr}")
+    assert not found, found
+
+
+def test_module_sizes():
+    sizes = {path.relative_to(PACKAGE).as_posix(): len(path.read_text().splitlines()) for path in PACKAGE.rglob("*.py")}
+    assert sizes["gaxnet_qmix/gaxnet_qmix.py"] <= 500
+    assert not {name: size for name, size in sizes.items() if size > 450}

@@ -131,18 +131,18 @@ class EpisodeReplayBuffer:
         writes = np.ones(len(state["lengths"]), np.int64)
         self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, "writes": writes, **state})
 
-    def _check_finite(self, obs: dict[str, np.ndarray], rewards: np.ndarray, agent_rewards: np.ndarray | None) -> None:
+    def _check_finite(self, values: dict[str, np.ndarray | None]) -> None:
         """Raise if a reward or an observation is NaN or infinite (it would turn the networks' weights NaN)."""
-        values = {"reward": rewards, "agent_rewards": agent_rewards, **{f"observation {key!r}": obs[key] for key in obs}}
         for name, value in values.items():
             if value is None:
                 continue
             finite = np.isfinite(np.asarray(value, dtype=np.float64).reshape(self.n_envs, -1)).all(axis=1)
             if not finite.all():
                 env = int(np.flatnonzero(~finite)[0])
+                shown = f" ({np.asarray(value)[env].tolist()})" if np.size(value) <= 2 * self.n_envs * self.n_agents else ""
                 raise ValueError(
-                    f"env {env} gave a non-finite {name} at step {int(self._t[env])} of its episode "
-                    f"({np.asarray(value)[env].tolist()}); the replay takes finite rewards and observations only"
+                    f"env {env} gave a non-finite {name} at step {int(self._t[env])} of its episode{shown}; the replay "
+                    "takes finite rewards and observations only"
                 )
 
     def _check_views(self, obs: dict[str, np.ndarray]) -> None:
@@ -196,7 +196,14 @@ class EpisodeReplayBuffer:
                 f"an episode ran past max_episode_steps={self.max_episode_steps}; give the env a time limit "
                 "(or a max_episode_steps attribute) that matches its longest episode"
             )
-        self._check_finite(obs, rewards, agent_rewards)
+        self._check_finite(
+            {
+                "reward": rewards,
+                "agent_rewards": agent_rewards,
+                **{f"observation {key!r}": obs[key] for key in obs},
+                **{f"next observation {key!r}": next_obs[key] for key in next_obs},
+            }
+        )
         self._check_views(obs)
         for key in self._obs:
             self._obs[key][envs, t] = obs[key]

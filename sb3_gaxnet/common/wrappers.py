@@ -257,9 +257,19 @@ class PettingZooJointEnv(gym.Env):
         action = np.asarray(action)
         if action.shape != (len(self.agents),):
             raise ValueError(f"action must have shape ({len(self.agents)},), one per agent, got {action.shape}")
+        integral = np.issubdtype(action.dtype, np.integer) or (
+            np.issubdtype(action.dtype, np.floating) and np.all(np.mod(action, 1) == 0)
+        )
+        if not integral or np.any((action < 0) | (action >= self.n_actions)):
+            raise ValueError(f"actions must be integers in [0, {self.n_actions}), one per agent, got {action.tolist()}")
         observations, rewards, terminations, truncations, infos = self.env.step(
             {agent: int(a) for agent, a in zip(self.agents, action)}
         )
+        vanished = [agent for agent in self.agents if agent not in terminations or agent not in observations]
+        if vanished:
+            raise NotImplementedError(
+                f"agents {vanished} left the env without being done; PettingZooJointEnv needs every agent until the end"
+            )
         done = [terminations[agent] or truncations[agent] for agent in self.agents]
         if any(done) and not all(done):
             raise NotImplementedError("agents that leave before the episode ends are not supported by PettingZooJointEnv")
