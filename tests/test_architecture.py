@@ -4,10 +4,14 @@ and the task's metrics reach the logs through the callback the env declares."""
 import ast
 from pathlib import Path
 
+import torch as th
 from stable_baselines3 import DQN
 from stable_baselines3.common.logger import configure
 
+from sb3_gaxnet import QMIX, Population
 from sb3_gaxnet.common.callbacks import declared_callbacks
+from sb3_gaxnet.common.reward_transforms import RewardTransform
+from sb3_gaxnet.gaxnet_qmix.targets import training_rewards
 from uav_urllc import URLLCMetricsCallback, make_uav_vec_env
 from uav_urllc.callbacks import INFO_KEYS
 
@@ -73,7 +77,7 @@ def test_no_file_outside_the_algorithm_uses_its_private_members():
     files = [*PACKAGE.rglob("*.py"), *(ROOT / "scripts").rglob("*.py"), *(ROOT / "tests").rglob("*.py")]
     found = []
     for path in files:
-        if (PACKAGE / "gaxnet_qmix") in path.parents or path.parent == PACKAGE / "common" and path.stem == "buffers":
+        if (PACKAGE / "gaxnet_qmix") in path.parents or (path.parent == PACKAGE / "common" and path.stem == "buffers"):
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Attribute) and node.attr in private:
@@ -89,3 +93,36 @@ def test_module_sizes():
     sizes = {path.relative_to(PACKAGE).as_posix(): len(path.read_text().splitlines()) for path in PACKAGE.rglob("*.py")}
     assert sizes["gaxnet_qmix/gaxnet_qmix.py"] <= 500
     assert not {name: size for name, size in sizes.items() if size > 450}
+
+
+class StepBonus(RewardTransform):
+    """The architecture page's recipe for a learning-rule option, followed once: r + b every step."""
+
+    name = "step_bonus"
+    declared = "step_bonus"
+    fields = ()
+
+    def apply(self, rewards, batch, coef, gamma, per_agent):
+        return rewards + coef * self.term
+
+
+def test_a_toy_learning_rule_option_is_one_part():
+    small = {"batch_size": 4, "buffer_size": 50, "gradient_steps": 2, "target_update_interval": 4}
+    model = QMIX(env=make_uav_vec_env(2, seed=0), seed=0, reward_transforms=[StepBonus(0.5, term=1.0)], **small)
+    model.learn(200)
+    batch = model.replay_buffer.sample(4)
+    rewards = training_rewards(batch, model.learning_rule.transforms, model.loss_coefficients())
+    th.testing.assert_close(rewards, batch.rewards + 0.5)
+    assert model.loss_coefficients()["step_bonus"] == 0.5
+    # a population whose replicas differ in its coefficient: each replica is its run alone
+    sweep = [{"reward_transforms": [StepBonus(coef, term=1.0)]} for coef in (0.0, 2.0)]
+    population = Population(QMIX, lambda seed: make_uav_vec_env(2, seed=seed), seeds=[3, 7], replica_kwargs=sweep, **small)
+    population.learn(200)
+    for replica, seed, kwargs in zip(population.models, [3, 7], sweep):
+        solo = QMIX(env=make_uav_vec_env(2, seed=seed), seed=seed, **kwargs, **small)
+        solo.learn(200)
+        assert solo.n_updates > 0
+        for mine, theirs in zip(replica.policy.state_dict().values(), solo.policy.state_dict().values()):
+            th.testing.assert_close(mine, theirs, rtol=1e-5, atol=1e-5)
+    first, second = (model.policy.state_dict() for model in population.models)
+    assert any(not th.allclose(a, b) for a, b in zip(first.values(), second.values()))

@@ -17,6 +17,7 @@ from uav_urllc.callbacks import URLLCMetricsCallback
 from uav_urllc.config import UAVURLLCConfig
 from uav_urllc.core import ACTION_NAMES, ACTION_VECTORS, METRIC_KEYS, UAVURLLCCore
 from uav_urllc.env import UAVURLLCEnv, UAVURLLCSingleEnv
+from uav_urllc.planning import ClairvoyantPolicy, EpisodePlans, plan_episodes, upper_bound, upper_bounds
 from uav_urllc.policies import GreedyChasePolicy
 from uav_urllc.rendering import plot_trajectories, record_episode, render_frame
 from uav_urllc.vector import UAVURLLCVecEnv, UAVURLLCVectorEnv, make_uav_vec_env
@@ -47,6 +48,8 @@ __all__ = [
     "ACTION_VECTORS",
     "JOINT_ENV_IDS",
     "METRIC_KEYS",
+    "ClairvoyantPolicy",
+    "EpisodePlans",
     "GreedyChasePolicy",
     "UAVURLLCConfig",
     "UAVURLLCCore",
@@ -56,7 +59,10 @@ __all__ = [
     "UAVURLLCVectorEnv",
     "URLLCMetricsCallback",
     "make_uav_vec_env",
+    "plan_episodes",
     "plot_trajectories",
     "record_episode",
     "render_frame",
+    "upper_bound",
+    "upper_bounds",
 ]
