@@ -3,9 +3,10 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-# Two cores are shared with the test runner: keep torch and BLAS to one thread.
-export OMP_NUM_THREADS ?= 1
-export MKL_NUM_THREADS ?= 1
+# The tests share two cores with the test runner: they keep torch and BLAS to one thread. Training (make train)
+# uses the cores the machine has (torch's default).
+test test-slow: export OMP_NUM_THREADS ?= 1
+test test-slow: export MKL_NUM_THREADS ?= 1
 
 .PHONY: install train test test-slow bench lint format reproduce docs clean
 

@@ -1,6 +1,7 @@
 """Level-Based Foraging (the ``lbforaging`` package) as a joint env of the package.
 
-``pip install "sb3-gaxnet[lbf]"`` installs ``lbforaging``; importing :mod:`sb3_gaxnet` registers
+``pip install -c constraints.txt -e ".[lbf]"`` (from the checkout) installs ``lbforaging``; importing
+:mod:`sb3_gaxnet` registers
 :data:`FORAGING_ID`, LBF's ``Foraging-8x8-2p-2f-coop-v3`` (2 agents and 2 foods on an 8 x 8 grid,
 every food needs both agents, 50 steps, full sight), as a joint env.
 
@@ -40,7 +41,9 @@ class ForagingParallelEnv(ParallelEnv):
         try:
             import lbforaging  # noqa: F401  (registers the Foraging ids)
         except ImportError as error:
-            raise ImportError(f"{env_id} needs lbforaging: pip install 'sb3-gaxnet[lbf]'") from error
+            raise ImportError(
+                f"{env_id} needs lbforaging: pip install -c constraints.txt -e '.[lbf]' (from the checkout)"
+            ) from error
         self.env = gym.make(env_id, **kwargs).unwrapped  # LBF ends episodes itself; no Gymnasium checker on Tuple rewards
         self.possible_agents = [f"agent_{i}" for i in range(self.env.n_agents)]
         self.agents: list[str] = []

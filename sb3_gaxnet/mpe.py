@@ -1,6 +1,6 @@
 """MPE's cooperative navigation (``simple_spread`` of the ``mpe2`` package) as a joint env of the package.
 
-``pip install "sb3-gaxnet[mpe]"`` installs ``mpe2``; importing :mod:`sb3_gaxnet` registers the
+``pip install -c constraints.txt -e ".[mpe]"`` (from the checkout) installs ``mpe2``; importing :mod:`sb3_gaxnet` registers the
 Gymnasium id :data:`SIMPLE_SPREAD_ID`, so that ``GAXNetQMIX("MPESimpleSpread-v4")``, the Zoo files
 and ``python -m sb3_gaxnet.reproduce.cooperative`` work on it like on the UAV task.
 
@@ -57,7 +57,9 @@ def make_simple_spread(
     try:
         from mpe2 import simple_spread_v4
     except ImportError as error:
-        raise ImportError(f"{SIMPLE_SPREAD_ID} needs mpe2: pip install 'sb3-gaxnet[mpe]'") from error
+        raise ImportError(
+            f"{SIMPLE_SPREAD_ID} needs mpe2: pip install -c constraints.txt -e '.[mpe]' (from the checkout)"
+        ) from error
     env = simple_spread_v4.parallel_env(
         N=N, max_cycles=max_cycles, local_ratio=local_ratio, continuous_actions=False, render_mode=render_mode
     )

@@ -41,7 +41,7 @@ decentralised: :class:`SharedPolicyActor` gives the actor zeros where the state 
 
     model = MAPPO("StateCriticPolicy", make_ps_ppo_env(n_envs=8, seed=0, with_state=True), n_steps=80, seed=0)
 
-SuperSuit is an optional dependency (``pip install "sb3-gaxnet[baselines]"``), imported only by
+SuperSuit is an optional dependency (``pip install -c constraints.txt -e ".[baselines]"`` from the checkout), imported only by
 :func:`make_ps_ppo_env`.
 """
 
@@ -212,7 +212,8 @@ def make_ps_ppo_env(
         import supersuit as ss
     except ImportError as error:
         raise ImportError(
-            'make_ps_ppo_env needs SuperSuit, which is not installed: pip install "sb3-gaxnet[baselines]"'
+            "make_ps_ppo_env needs SuperSuit, which is not installed: "
+            "pip install -c constraints.txt -e '.[baselines]' (from the checkout)"
         ) from error
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")

@@ -2,7 +2,10 @@
 
 Every Zoo flag works (``--algo gaxnet_qmix --env UAVURLLC-v0 -n 20000 -f logs --seed 0
 --eval-freq 2000 -P --tensorboard-log tb --optimize ...``); hyperparameters come from
-``zoo_configs/<algo>.yml`` unless ``--conf-file`` says otherwise. At the end it prints where the
+``zoo_configs/<algo>.yml`` unless ``--conf-file`` says otherwise. Unlike the Zoo's, the command runs
+nothing it reads: the hyperparameter file (YAML only) and the values of ``--hyperparams``,
+``--env-kwargs`` and ``--eval-env-kwargs`` are parsed as data (:mod:`sb3_gaxnet.zoo`), and a file
+whose entries are for another algorithm than ``--algo`` is refused. At the end it prints where the
 Zoo saved the model and its config.
 """
 
@@ -11,17 +14,49 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import Any
 
-from sb3_gaxnet.zoo import register_algorithms, zoo_argv
+import rl_zoo3.train
+from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import get_latest_run_id
+
+from sb3_gaxnet.zoo import (
+    FIXED_HYPERPARAMS,
+    LiteralStoreDict,
+    ZooConfigError,
+    check_entry,
+    register_algorithms,
+    zoo_argv,
+    zoo_hyperparams,
+)
 
 
-def main() -> None:
+class DataExperimentManager(ExperimentManager):
+    """rl_zoo3's ``ExperimentManager``, reading the hyperparameters as data: from a YAML file only (the Zoo's would
+    run a ``.py`` file or import a module), with the algorithm's fixed settings (:data:`~sb3_gaxnet.zoo.FIXED_HYPERPARAMS`),
+    the entry checked against ``--algo`` (:func:`~sb3_gaxnet.zoo.check_entry`) and parsed
+    (:func:`~sb3_gaxnet.zoo.zoo_hyperparams`) before the Zoo evaluates any of it. The saved ``config.yml`` keeps the
+    file's strings."""
+
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        if not self.config.endswith((".yml", ".yaml")):
+            raise ZooConfigError(f"--conf-file {self.config!r} must be a YAML file: the package runs no Python configuration")
+        self.custom_hyperparams = {**(self.custom_hyperparams or {}), **FIXED_HYPERPARAMS.get(self.algo, {})}
+        hyperparams, saved_hyperparams = super().read_hyperparameters()
+        check_entry(self.algo, self.config, hyperparams)
+        return zoo_hyperparams(hyperparams, self.config), saved_hyperparams
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the Zoo's ``train`` on ``argv`` (default: the command line)."""
     register_algorithms()
-    from rl_zoo3.train import train
-    from rl_zoo3.utils import get_latest_run_id
-
-    sys.argv = zoo_argv(sys.argv)
-    train()
+    rl_zoo3.train.ExperimentManager = DataExperimentManager
+    rl_zoo3.train.StoreDict = LiteralStoreDict
+    sys.argv = zoo_argv([sys.argv[0], *(sys.argv[1:] if argv is None else argv)])
+    try:
+        rl_zoo3.train.train()
+    except ZooConfigError as error:
+        raise SystemExit(f"python -m sb3_gaxnet.train: {error}") from None
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default="ppo")
     parser.add_argument("--env", default="CartPole-v1")

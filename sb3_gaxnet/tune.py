@@ -1,20 +1,24 @@
 """``python -m sb3_gaxnet.tune``: a seed-robust Optuna study of a learner's hyperparameters.
 
 The learners are the benchmark's: GAXNetQMIX's (``gaxnet``, ``attention``, ``qmix``), whose search
-space is :func:`sample_hyperparams`, and the PPO ones (``ps_ppo``, ``mappo``), whose search space is
-:func:`sample_ppo_hyperparams`. Each trial draws one configuration from its learner's search space,
-trains it on K seeds (default 3: the tuning seeds 0, 1, 2), one after the other, and scores the
-interquartile mean over seeds of the final greedy evaluation. After every ``--eval-every``
-episodes of a seed its greedy evaluation is reported (seed by seed, so that the same step always
-means the same seed and budget), and Optuna's median pruner stops trials that fall behind.
+space is :func:`~sb3_gaxnet.search_spaces.sample_hyperparams`, and the PPO ones (``ps_ppo``, ``mappo``),
+whose search space is :func:`~sb3_gaxnet.search_spaces.sample_ppo_hyperparams`. Each trial draws one
+configuration from its learner's search space, trains it on K seeds (default 3: the tuning seeds 0, 1,
+2), one after the other, and scores the interquartile mean over seeds of the final greedy evaluation.
+After every ``--eval-every`` episodes of a seed its greedy evaluation is reported (seed by seed, so that
+the same step always means the same seed and budget), and Optuna's median pruner stops trials that fall
+behind.
 Evaluation episodes are seeded apart from every training seed.
 
 Trials run in ``--workers`` processes that share one study through Optuna's storage: a journal
-file by default (``<out>/<learner>/study.journal``, which can be committed, so that a study stops
-and resumes without losing a trial), or an RDB URL (``--storage postgresql://...``, or
+file by default (``<out>/<learner>/study.journal``, with ``--out`` default ``tuning_runs``), so that a
+study stops and resumes without losing a trial, or an RDB URL (``--storage postgresql://...``, or
 ``sqlite:///study.db``) for workers on several machines. ``--trials`` is the study's target: a
-resumed study runs only the trials it still lacks. ``--report`` writes the top-10 table, all trials
-as CSV, Optuna's optimisation history and parameter importances, and the best configuration.
+resumed study runs only the trials it still lacks, retries the trials of workers that were killed
+(:func:`retry_stale_trials`) and draws new configurations (:func:`sampler_seed`); a journal cut by a
+kill during a write is repaired when it is opened (:func:`repair_journal`). ``--report`` writes the
+top-10 table, all trials as CSV, Optuna's optimisation history and parameter importances, and the best
+configuration (as ``best.json`` and as a Zoo file).
 
     python -m sb3_gaxnet.tune --learner gaxnet --trials 12 --seeds 3 --episodes 2500 --workers 2
     python -m sb3_gaxnet.tune --learner gaxnet --report
@@ -24,202 +28,39 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
+import itertools
 import json
 import math
 import os
+import re
+import socket
 import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, PPO_LEARNERS, TRAINED
+from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, TRAINED
+from sb3_gaxnet.search_spaces import ADDED_PARAMETERS, PPO_LEARNERS, enqueued_trials, trial_hyperparams
 
 #: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
 LEARNERS = TRAINED
-DEFAULT_OUT = "docs/results/tuning"
-#: Target-network updates: a hard copy every k episodes, or Polyak averaging after every rollout.
-TARGET_UPDATES = {
-    "hard_25": {"tau": 1.0, "target_update_interval": 25},
-    "hard_50": {"tau": 1.0, "target_update_interval": 50},
-    "hard_100": {"tau": 1.0, "target_update_interval": 100},
-    "hard_200": {"tau": 1.0, "target_update_interval": 200},
-    "polyak_0.01": {"tau": 0.01, "target_update_interval": 1},
-    "polyak_0.05": {"tau": 0.05, "target_update_interval": 1},
-}
+#: Where studies go unless ``--out`` says otherwise (the committed studies are under ``docs/results/tuning``).
+DEFAULT_OUT = "tuning_runs"
+#: How often a trial's process tells an RDB storage it is alive, and how long a silent one stays RUNNING (seconds).
+HEARTBEAT_INTERVAL, HEARTBEAT_GRACE = 60, 180
+#: How many times a trial whose worker was killed is run again.
+MAX_RETRIES = 3
+#: ``--storage`` values that are RDB URLs rather than journal files: ``<dialect>[+driver]:``.
+RDB_URL = re.compile(r"(sqlite|postgresql|mysql)(\+\w+)?:")
 
 
-def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
-    """The search space: one configuration drawn by an Optuna ``trial``. The RL Zoo's ``--optimize`` uses
-    it too (:func:`sb3_gaxnet.zoo.sample_gaxnet_qmix_params`), with the Zoo's ``n_envs`` and without the
-    env options (the Zoo builds the env from ``--env-kwargs``).
-
-    ============================  =====================================================================
-    trial parameter               range (what it sets)
-    ============================  =====================================================================
-    ``n_envs``                    4, 8, 16: episodes collected per iteration
-    ``updates_per_episode``       0.5, 1, 2, 4: ``gradient_steps = updates_per_episode * n_envs``
-    ``gamma``                     0.9, 0.95, 0.98, 0.99, 0.995, 1.0
-    ``td_lambda``                 0, 0.5, 0.8, 0.9
-    ``target``                    a hard copy every 25, 50, 100 or 200 episodes, or Polyak tau 0.01, 0.05
-    ``learning_rate``             3e-4 to 3e-3, log-uniform
-    ``lr_decay``                  constant, or linear to 0 over the run (the Zoo's ``lin_``)
-    ``batch_size``                32, 64, 128 episodes
-    ``exploration_initial_eps``   0.3, 0.6, 1.0
-    ``exploration_final_eps``     0.01, 0.05
-    ``exploration_fraction``      0.05, 0.1, 0.2, 0.4
-    ``share_parameters``          one set of agent weights (with an agent id), or one per agent
-    ``mixer``                     ``qmix`` or ``vdn`` (the sum)
-    ``dueling``                   a dueling head on every agent's Q (V + A - mean A)
-    ``shaping_coef``              0, 1, 3: potential-based shaping of the training reward
-    ``agent_td_coef``             0 or 1: the per-agent TD loss on each agent's part of the reward
-    ``prioritized_replay``        uniform or prioritised episode replay
-    ``time_feature``              the task's time feature, with episode ends as terminations
-    ``shaping_separation``        0 or 5: weight of the separation term of the task's shaping potential
-    ============================  =====================================================================
-
-    :param n_envs: a fixed number of environments (recorded as a one-choice parameter), or None to search it
-    :return: the constructor arguments of ``GAXNetQMIX`` plus ``n_envs`` and, unless ``n_envs`` is
-        given, ``env_kwargs``
-    """
-    with_env_options = n_envs is None
-    n_envs = trial.suggest_categorical("n_envs", [4, 8, 16] if n_envs is None else [n_envs])
-    updates = trial.suggest_categorical("updates_per_episode", [0.5, 1.0, 2.0, 4.0])
-    learning_rate = trial.suggest_float("learning_rate", 3e-4, 3e-3, log=True)
-    params: dict[str, Any] = {
-        "n_envs": n_envs,
-        "gradient_steps": max(1, round(updates * n_envs)),
-        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99, 0.995, 1.0]),
-        "td_lambda": trial.suggest_categorical("td_lambda", [0.0, 0.5, 0.8, 0.9]),
-        **TARGET_UPDATES[trial.suggest_categorical("target", list(TARGET_UPDATES))],
-        "learning_rate": f"lin_{learning_rate!r}" if trial.suggest_categorical("lr_decay", [False, True]) else learning_rate,
-        "batch_size": trial.suggest_categorical("batch_size", [32, 64, 128]),
-        "exploration_initial_eps": trial.suggest_categorical("exploration_initial_eps", [0.3, 0.6, 1.0]),
-        "exploration_final_eps": trial.suggest_categorical("exploration_final_eps", [0.01, 0.05]),
-        "exploration_fraction": trial.suggest_categorical("exploration_fraction", [0.05, 0.1, 0.2, 0.4]),
-        "mixer": trial.suggest_categorical("mixer", ["qmix", "vdn"]),
-        "policy_kwargs": {
-            "share_parameters": trial.suggest_categorical("share_parameters", [False, True]),
-            "dueling": trial.suggest_categorical("dueling", [False, True]),
-        },
-        "shaping_coef": trial.suggest_categorical("shaping_coef", [0.0, 1.0, 3.0]),
-        "agent_td_coef": trial.suggest_categorical("agent_td_coef", [0.0, 1.0]),
-        "prioritized_replay": trial.suggest_categorical("prioritized_replay", [False, True]),
-    }
-    if with_env_options:
-        params["env_kwargs"] = {
-            "time_feature": trial.suggest_categorical("time_feature", [False, True]),
-            "shaping_separation": trial.suggest_categorical("shaping_separation", [0.0, 5.0]),
-        }
-    return params
-
-
-#: Trial parameters of the hand-tuned rule of ``zoo_configs/*_fast.yml``, enqueued as a study's first trial.
-HAND_TUNED = {
-    "n_envs": 8,
-    "updates_per_episode": 0.5,
-    "gamma": 0.9,
-    "td_lambda": 0.8,
-    "target": "hard_50",
-    "learning_rate": 2e-3,
-    "lr_decay": False,
-    "batch_size": 64,
-    "exploration_initial_eps": 0.3,
-    "exploration_final_eps": 0.05,
-    "exploration_fraction": 0.2,
-    "share_parameters": False,
-    "mixer": "qmix",
-    "dueling": False,
-    "shaping_coef": 0.0,
-    "agent_td_coef": 0.0,
-    "prioritized_replay": False,
-    "time_feature": False,
-    "shaping_separation": 0.0,
-}
-#: Values of the parameters the search space gained later, as studies made before them ran (their reports
-#: rebuild a trial's configuration with them).
-ADDED_PARAMETERS = {"mixer": "qmix", "dueling": False, "agent_td_coef": 0.0, "shaping_separation": 0.0}
-#: The same with the finite-horizon reading of the task (time feature, undiscounted, one update per episode).
-TIME_AWARE = {**HAND_TUNED, "updates_per_episode": 1.0, "gamma": 1.0, "time_feature": True}
-
-
-def sample_ppo_hyperparams(trial) -> dict[str, Any]:
-    """The search space of the PPO learners (PS-PPO and the MAPPO-style variant, on the per-agent
-    VecEnv of :func:`sb3_gaxnet.ps_ppo.make_ps_ppo_env`, 4 entries per copy of the task):
-
-    ============================  =====================================================================
-    trial parameter               range (what it sets)
-    ============================  =====================================================================
-    ``n_envs``                    4, 8, 16 copies of the task
-    ``n_steps``                   40, 80, 160 steps per entry and rollout (2, 4, 8 episodes)
-    ``batch_size``                64, 128, 256, 512 agent-steps per minibatch
-    ``n_epochs``                  4, 10, 15
-    ``learning_rate``             1e-4 to 3e-3, log-uniform
-    ``lr_decay``                  constant, or linear to 0 over the run (the Zoo's ``lin_``)
-    ``gamma``                     0.9, 0.95, 0.98, 0.99, 0.995, 1.0
-    ``gae_lambda``                0.9, 0.95, 0.98, 1.0
-    ``clip_range``                0.1, 0.2, 0.3
-    ``ent_coef``                  0, 0.001, 0.01, 0.03
-    ``vf_coef``                   0.25, 0.5, 1.0
-    ``max_grad_norm``             0.5, 1, 10
-    ``net_width``                 64, 128, 256 units in the two hidden layers of actor and critic
-    ``normalize``                 observations normalised with running statistics (``VecNormalize``)
-    ``time_feature``              the task's time feature, with episode ends as terminations
-    ============================  =====================================================================
-
-    :return: the PPO constructor arguments plus ``n_envs``, ``normalize`` and ``env_kwargs``
-    """
-    learning_rate = trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True)
-    width = trial.suggest_categorical("net_width", [64, 128, 256])
-    return {
-        "n_envs": trial.suggest_categorical("n_envs", [4, 8, 16]),
-        "n_steps": trial.suggest_categorical("n_steps", [40, 80, 160]),
-        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256, 512]),
-        "n_epochs": trial.suggest_categorical("n_epochs", [4, 10, 15]),
-        "learning_rate": f"lin_{learning_rate!r}" if trial.suggest_categorical("lr_decay", [False, True]) else learning_rate,
-        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99, 0.995, 1.0]),
-        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98, 1.0]),
-        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
-        "ent_coef": trial.suggest_categorical("ent_coef", [0.0, 0.001, 0.01, 0.03]),
-        "vf_coef": trial.suggest_categorical("vf_coef", [0.25, 0.5, 1.0]),
-        "max_grad_norm": trial.suggest_categorical("max_grad_norm", [0.5, 1.0, 10.0]),
-        "policy_kwargs": {"net_arch": {"pi": [width, width], "vf": [width, width]}},
-        "normalize": trial.suggest_categorical("normalize", [False, True]),
-        "env_kwargs": {"time_feature": trial.suggest_categorical("time_feature", [False, True])},
-    }
-
-
-#: Trial parameters of the untuned PPO settings (``zoo_configs/ppo.yml``), enqueued as a PPO study's first trial.
-PPO_DEFAULTS = {
-    "n_envs": 8,
-    "n_steps": 80,
-    "batch_size": 256,
-    "n_epochs": 10,
-    "learning_rate": 3e-4,
-    "lr_decay": False,
-    "gamma": 0.99,
-    "gae_lambda": 0.95,
-    "clip_range": 0.2,
-    "ent_coef": 0.01,
-    "vf_coef": 0.5,
-    "max_grad_norm": 0.5,
-    "net_width": 64,
-    "normalize": False,
-    "time_feature": False,
-}
-
-
-def trial_hyperparams(learner: str, trial) -> dict[str, Any]:
-    """The Zoo-style hyperparameters (with the policy) a trial draws from ``learner``'s search space."""
+def learner_hyperparams(learner: str, trial) -> dict[str, Any]:
+    """The Zoo-style hyperparameters a trial draws for ``learner``, with its policy: the override of
+    :data:`LEARNERS`, else its Zoo file's (``MlpPolicy``, ``StateCriticPolicy``)."""
     from sb3_gaxnet.zoo import load_hyperparams
 
     zoo_file, policy = LEARNERS[learner]
-    if learner in PPO_LEARNERS:  # the policy of the learner's Zoo file (MlpPolicy, StateCriticPolicy)
-        return {"policy": load_hyperparams(zoo_file, "UAVURLLC-v0")["policy"], **sample_ppo_hyperparams(trial)}
-    return {"policy": policy, **sample_hyperparams(trial)}
-
-
-def enqueued_trials(learner: str) -> list[dict[str, Any]]:
-    """The configurations a new study of ``learner`` starts with (the known settings, so TPE starts from them)."""
-    return [PPO_DEFAULTS] if learner in PPO_LEARNERS else [HAND_TUNED, TIME_AWARE]
+    return trial_hyperparams(learner, trial, policy or load_hyperparams(zoo_file, "UAVURLLC-v0")["policy"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,7 +79,7 @@ def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=Non
     greedy return. Each seed's run is the one ``python -m sb3_gaxnet.reproduce`` would train (one
     ``learn`` call over the whole budget, so that every schedule runs over it), paused for evaluations.
 
-    :param params: Zoo-style hyperparameters with the policy (:func:`trial_hyperparams`)
+    :param params: Zoo-style hyperparameters with the policy (:func:`learner_hyperparams`)
     :param report: called as ``report(step, return)`` after every ``eval_every`` episodes of a seed with
         that seed's mean greedy evaluation return; seed i's k-th evaluation is step ``i * C + k - 1``
         (C evaluations per seed), so that the pruner compares like with like across trials (it may
@@ -291,29 +132,101 @@ def objective(trial, learner: str, budget: Budget, population: bool = False) -> 
 
     from sb3_gaxnet.reproduce.statistics import iqm
 
-    params = trial_hyperparams(learner, trial)
+    params = learner_hyperparams(learner, trial)
 
     def report(step: int, value: float) -> None:
         trial.report(value, step)
         if trial.should_prune():
             raise optuna.TrialPruned()
 
+    trial.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})  # see retry_stale_trials
     trial.set_user_attr("budget", {"seeds": list(budget.seeds), "episodes": budget.episodes})
     finals = train_seeds(learner, params, budget, report, population)
     trial.set_user_attr("seed_returns", finals)
     return iqm(finals)
 
 
+def storage_argument(text: str) -> str:
+    """A ``--storage`` value, checked: a journal file path, or an RDB URL ``sqlite:///path``, ``postgresql://...``
+    or ``mysql://...`` (with an optional ``+driver``).
+
+    :raises argparse.ArgumentTypeError: anything else that starts like a URL (``sqlite:/study.db``, ``sqlite://x``,
+        ``postgres://...``), which would otherwise be read as the name of a journal file
+    """
+    if not re.match(r"[A-Za-z][\w+.-]*:", text):
+        return text  # a path
+    url = RDB_URL.match(text)
+    if url and text[url.end() :].startswith("///" if url.group(1) == "sqlite" else "//"):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is neither a journal file path nor an RDB URL: pass a path (e.g. tuning_runs/gaxnet/study.journal), "
+        "sqlite:///relative/study.db or sqlite:////absolute/study.db, postgresql://user@host/db or mysql://user@host/db"
+    )
+
+
+def repair_journal(path: Path) -> None:
+    """Cut the journal ``path`` back to its last complete record where a kill during a write left a partial one (Optuna
+    would append the next record to it, and every read after that would fail), keeping the original beside it as
+    ``<name>.<k>.bak``. It runs under the journal's lock, so no worker is writing meanwhile."""
+    from optuna.storages.journal import JournalFileSymlinkLock
+
+    lock = JournalFileSymlinkLock(str(path))
+    lock.acquire()
+    try:
+        lines = path.read_bytes().splitlines(keepends=True)
+        complete = next((i for i, line in enumerate(lines) if not _is_record(line)), len(lines))
+        if complete == len(lines):
+            return
+        backups = (path.with_name(f"{path.name}.{k}.bak") for k in itertools.count())
+        backup = next(candidate for candidate in backups if not candidate.exists())
+        backup.write_bytes(b"".join(lines))
+        os.truncate(path, sum(map(len, lines[:complete])))
+    finally:
+        lock.release()
+    print(
+        f"{path}: line {complete + 1} of {len(lines)} is not a complete record (a write was interrupted); the journal is "
+        f"cut to its first {complete} records, and the original kept as {backup}",
+        flush=True,
+    )
+
+
+def _is_record(line: bytes) -> bool:
+    """Whether ``line`` is a complete journal record: one JSON object and its newline."""
+    try:
+        return line.endswith(b"\n") and isinstance(json.loads(line), dict)
+    except ValueError:
+        return False
+
+
+def _retry():
+    """Optuna's callback that enqueues a stale trial again, up to :data:`MAX_RETRIES` times (experimental in Optuna)."""
+    import warnings
+
+    import optuna
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES)
+
+
 def storage_of(storage: str | None, out: Path, learner: str):
-    """An Optuna storage: an RDB URL as it is, else a journal file (default ``<out>/<learner>/study.journal``)."""
+    """An Optuna storage: an RDB URL with heartbeats (a trial whose process stops beating is retried), else a journal
+    file (default ``<out>/<learner>/study.journal``), repaired if a kill cut its last record."""
     import optuna
     from optuna.storages.journal import JournalFileBackend
 
-    if storage is not None and "://" in storage:
-        return storage
+    if storage is not None and RDB_URL.match(storage):
+        return optuna.storages.RDBStorage(
+            storage,
+            heartbeat_interval=HEARTBEAT_INTERVAL,
+            grace_period=HEARTBEAT_GRACE,
+            heartbeat_stale_trial_callback=_retry(),
+        )
     path = Path(storage) if storage is not None else out / learner / "study.journal"
     path.parent.mkdir(parents=True, exist_ok=True)
-    return optuna.storages.JournalStorage(JournalFileBackend(str(path)))
+    backend = JournalFileBackend(str(path))  # creates the file
+    repair_journal(path)
+    return optuna.storages.JournalStorage(backend)
 
 
 def open_study(args: argparse.Namespace):
@@ -332,13 +245,22 @@ def _budget(args: argparse.Namespace) -> Budget:
     return Budget(tuple(range(args.seeds)), args.episodes, args.eval_every, args.eval_episodes, args.final_episodes)
 
 
+def sampler_seed(seed: int, worker: int, trials: int) -> int:
+    """The TPE seed of ``worker`` when the study holds ``trials`` trials: a function of all three, so that neither two
+    workers nor two resumptions of a study draw the same configurations."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, worker, trials]).generate_state(1)[0])
+
+
 def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
-    """One worker: up to ``n_trials`` trials of the shared study (TPE seeded per worker), and none once the study
-    has ``args.trials`` finished trials, whoever finished them (another process on the same storage, too)."""
+    """One worker: up to ``n_trials`` trials of the shared study (TPE seeded by :func:`sampler_seed`), and none once
+    the study has ``args.trials`` finished trials, whoever finished them (another process on the same storage, too)."""
     import optuna
 
     study = open_study(args)
-    study.sampler = optuna.samplers.TPESampler(seed=args.sampler_seed + worker, n_startup_trials=args.startup_trials)
+    seed = sampler_seed(args.sampler_seed, worker, len(study.get_trials(deepcopy=False)))
+    study.sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=args.startup_trials)
     enough = optuna.study.MaxTrialsCallback(
         args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
@@ -354,9 +276,44 @@ def _finished(study) -> int:
     return len(study.get_trials(deepcopy=False, states=states))
 
 
+def _worker_gone(trial, now: datetime.datetime) -> bool:
+    """Whether the process running ``trial`` is gone: its recorded worker (this host's) has exited, or it recorded
+    none (a tuner from before the record, unless the trial started this very minute and is about to record it). A
+    process id reused since reads as alive: that trial waits for a later resumption."""
+    worker = trial.user_attrs.get("worker")
+    if worker is None:
+        return trial.datetime_start < now - datetime.timedelta(minutes=1)
+    if worker["host"] != socket.gethostname():
+        return False  # another machine's: an RDB storage's heartbeat retries it
+    try:
+        os.kill(worker["pid"], 0)  # signal 0 only asks whether the process exists
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass  # it exists, another user's
+    return False
+
+
+def retry_stale_trials(study) -> list[int]:
+    """Fail the RUNNING trials whose worker is gone (:func:`_worker_gone`) and enqueue each again with its parameters
+    (up to :data:`MAX_RETRIES` times, as Optuna's heartbeat does for RDB storages); return their numbers."""
+    import optuna
+
+    retry = _retry()
+    now = datetime.datetime.now()
+    stale = [trial for trial in study.get_trials(states=(optuna.trial.TrialState.RUNNING,)) if _worker_gone(trial, now)]
+    for trial in stale:
+        study.tell(trial.number, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
+        retry(study, trial)
+    return [trial.number for trial in stale]
+
+
 def run(args: argparse.Namespace) -> None:
-    """Run the trials the study still lacks, spread over ``args.workers`` processes."""
+    """Run the trials the study still lacks, spread over ``args.workers`` processes, after retrying those of killed
+    workers."""
     study = open_study(args)
+    if stale := retry_stale_trials(study):
+        print(f"study {study.study_name}: trials {stale} were left running by killed workers; they run again", flush=True)
     if not study.trials and not args.no_enqueue:
         for params in enqueued_trials(args.learner):
             study.enqueue_trial(params)
@@ -423,20 +380,19 @@ def write_report(args: argparse.Namespace) -> Path:
     if complete:
         best = complete[0]
         fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **best.params})
-        params = trial_hyperparams(args.learner, fixed)  # the arguments it stands for
+        params = learner_hyperparams(args.learner, fixed)  # the arguments it stands for
         data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
-        budget = best.user_attrs.get("budget", {"seeds": list(range(args.seeds)), "episodes": args.episodes})
-        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params, budget))
+        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params, best.user_attrs.get("budget")))
     return folder
 
 
 def zoo_file(
-    args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any], episodes: int = 5000
+    args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any] | None, episodes: int = 5000
 ) -> str:
     """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes;
-    ``budget`` (``seeds``, ``episodes``) is what the trial spent (recorded with it; the command line's for trials
-    made before the tuner recorded it)."""
+    ``budget`` (``seeds``, ``episodes``) is what the trial spent as it recorded it (None for trials made before the
+    tuner recorded it: the header says so rather than guess from the command line)."""
     import yaml
 
     from sb3_gaxnet.zoo import load_hyperparams
@@ -461,9 +417,14 @@ def zoo_file(
         **params,
         "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
     }
+    study = f"the Optuna study '{args.study_name or args.learner}'"
+    if budget is None:
+        tuned = f"TUNED by {study} (trial {number}, which did not record its seeds and budget)"
+    else:
+        seeds = ", ".join(map(str, budget["seeds"]))
+        tuned = f"TUNED on seeds {seeds} by {study} (trial {number}; {budget['episodes']} episodes per seed and trial)"
     header = (
-        f"# {zoo_algo}: TUNED on seeds {', '.join(map(str, budget['seeds']))} by the Optuna study "
-        f"'{args.study_name or args.learner}' (trial {number}; {budget['episodes']} episodes per seed and trial), reported\n"
+        f"# {zoo_algo}: {tuned}, reported\n"
         f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --report.\n"
     )
     body = yaml.safe_dump({"UAVURLLC-v0": entry}, sort_keys=False)
@@ -471,8 +432,12 @@ def zoo_file(
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.tune", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--learner", choices=list(LEARNERS), default="gaxnet")
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_gaxnet.tune",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--learner", choices=list(LEARNERS), default="gaxnet", help="the learner whose study it is")
     parser.add_argument("--trials", type=int, default=12, help="the study's target number of finished trials")
     parser.add_argument("--seeds", type=int, default=3, help="seeds per trial: 0 .. n-1 (tuning seeds)")
     parser.add_argument("--episodes", type=int, default=2500, help="training episodes per seed and trial")
@@ -480,10 +445,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval-episodes", type=int, default=20, help="episodes of each intermediate evaluation")
     parser.add_argument("--final-episodes", type=int, default=100, help="episodes of the final evaluation")
     parser.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="parallel processes")
-    parser.add_argument("--storage", help="an RDB URL, or a journal file (default: <out>/<learner>/study.journal)")
-    parser.add_argument("--study-name", help="default: the learner")
+    parser.add_argument(
+        "--storage",
+        type=storage_argument,
+        help="a journal file or an RDB URL (sqlite:///study.db, postgresql://user@host/db); "
+        "None: <out>/<learner>/study.journal",
+    )
+    parser.add_argument("--study-name", help="None: the learner")
     parser.add_argument("--out", default=DEFAULT_OUT, help="folder of the journal and the report")
-    parser.add_argument("--sampler-seed", type=int, default=0, help="TPE's seed (worker i uses seed + i)")
+    parser.add_argument(
+        "--sampler-seed", type=int, default=0, help="TPE's seed, drawn with the worker and the study's size (sampler_seed)"
+    )
     parser.add_argument("--startup-trials", type=int, default=6, help="random trials before TPE models the space")
     parser.add_argument("--no-enqueue", action="store_true", help="do not start with the hand-tuned configurations")
     parser.add_argument(

@@ -1,11 +1,16 @@
 """The seed-robust tuner: a study end to end, and worker processes sharing one study through its storage."""
 
 import json
+import os
+import socket
+import subprocess
+import sys
 
 import optuna
 import pytest
 
-from sb3_gaxnet import tune
+from sb3_gaxnet import search_spaces, tune
+from sb3_gaxnet.search_spaces import HAND_TUNED, PPO_DEFAULTS, TIME_AWARE, sample_hyperparams
 
 TINY = ["--episodes", "20", "--eval-every", "10", "--eval-episodes", "2", "--final-episodes", "2"]
 
@@ -15,6 +20,16 @@ def _finished(study) -> list[int]:
     return sorted(trial.number for trial in study.get_trials(states=states))
 
 
+@pytest.fixture
+def untrained(monkeypatch):
+    """Trials that train nothing (every seed returns 0), for the tests of the study's bookkeeping."""
+    monkeypatch.setattr(tune, "train_seeds", lambda learner, params, budget, *_: [0.0] * len(budget.seeds))
+
+
+def _quick(tmp_path, *args: str) -> list[str]:
+    return ["--learner", "qmix", "--seeds", "1", "--workers", "1", "--out", str(tmp_path), *TINY, *args]
+
+
 def test_a_two_trial_two_seed_study_end_to_end(tmp_path, capsys):
     tune.main(["--learner", "qmix", "--trials", "2", "--seeds", "2", "--workers", "1", "--out", str(tmp_path), *TINY])
     folder = tmp_path / "qmix"
@@ -22,7 +37,7 @@ def test_a_two_trial_two_seed_study_end_to_end(tmp_path, capsys):
         assert (folder / name).exists(), name
     best = json.loads((folder / "best.json").read_text())
     assert len(best["seed_returns"]) == 2
-    assert best["params"] in (tune.HAND_TUNED, tune.TIME_AWARE)  # the two enqueued configurations ran first
+    assert best["params"] in (HAND_TUNED, TIME_AWARE)  # the two enqueued configurations ran first
     table = (folder / "top10.md").read_text()
     assert table.count("\n| ") == 4  # header, separator and two trials
     capsys.readouterr()
@@ -53,20 +68,113 @@ def test_a_late_worker_stops_at_the_studys_target(tmp_path):
     assert _finished(tune.open_study(tune.parse_args(common))) == [0, 1, 2]
 
 
+def test_the_default_out_is_outside_the_committed_docs(tmp_path, monkeypatch, untrained):
+    monkeypatch.chdir(tmp_path)
+    tune.main(["--learner", "qmix", "--trials", "1", "--seeds", "1", "--workers", "1", "--no-enqueue", *TINY])
+    assert (tmp_path / "tuning_runs" / "qmix" / "study.journal").exists() and not (tmp_path / "docs").exists()
+    assert not tune.DEFAULT_OUT.startswith("docs")
+
+
+def test_the_reports_budget_is_what_the_trial_recorded(tmp_path, untrained):
+    """The Zoo header states the best trial's recorded budget, not the command line's (a report with the default
+    --episodes once wrote 2500 episodes into the header of a study of 2 000)."""
+    tune.main([*_quick(tmp_path, "--trials", "1", "--no-enqueue"), "--episodes", "40", "--eval-every", "20"])
+    tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path)])
+    assert "(trial 0; 40 episodes per seed and trial)" in (tmp_path / "qmix" / "zoo.yml").read_text()
+    study = tune.open_study(tune.parse_args(_quick(tmp_path)))
+    trial = study.ask()
+    tune.learner_hyperparams("qmix", trial)
+    study.tell(trial, 1.0)  # the best trial, made before trials recorded their budget
+    tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path)])
+    header = (tmp_path / "qmix" / "zoo.yml").read_text().splitlines()[0]
+    assert "(trial 1, which did not record its seeds and budget)" in header and "2500" not in header
+
+
+def test_a_journal_cut_by_a_kill_is_repaired(tmp_path, capsys, untrained):
+    tune.main(_quick(tmp_path, "--trials", "1", "--no-enqueue"))
+    journal = tmp_path / "qmix" / "study.journal"
+    original = journal.read_bytes()
+    journal.write_bytes(original[:-7])  # a kill during the last write
+    lines = original.count(b"\n")
+    tune.main(_quick(tmp_path, "--trials", "2", "--no-enqueue"))
+    assert f"line {lines} of {lines} is not a complete record" in capsys.readouterr().out
+    assert (tmp_path / "qmix" / "study.journal.0.bak").read_bytes() == original[:-7]
+    tune.main(_quick(tmp_path, "--trials", "3", "--no-enqueue"))  # once failed here: JSONDecodeError on every read
+    assert len(_finished(tune.open_study(tune.parse_args(_quick(tmp_path))))) == 3
+
+
+def test_a_killed_workers_trial_runs_again(tmp_path, capsys, untrained):
+    """A trial left RUNNING by a killed worker is failed and run again, here the enqueued hand-tuned configuration
+    (it once stayed RUNNING for ever, so that configuration never ran); a live worker's trial is left alone."""
+    args = tune.parse_args(_quick(tmp_path, "--trials", "2"))
+    study = tune.open_study(args)
+    for params in search_spaces.enqueued_trials("qmix"):
+        study.enqueue_trial(params)
+    killed, live = study.ask(), study.ask()
+    for trial in (killed, live):
+        tune.learner_hyperparams("qmix", trial)
+    gone = subprocess.Popen([sys.executable, "-c", ""])
+    gone.wait()
+    killed.set_user_attr("worker", {"host": socket.gethostname(), "pid": gone.pid})
+    live.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})
+    tune.main(_quick(tmp_path, "--trials", "2"))
+    assert "trials [0] were left running by killed workers" in capsys.readouterr().out
+    states = {trial.number: trial.state.name for trial in tune.open_study(args).trials}
+    assert states == {0: "FAIL", 1: "RUNNING", 2: "COMPLETE", 3: "COMPLETE"}
+    complete = [trial.params for trial in tune.open_study(args).trials if trial.state.name == "COMPLETE"]
+    assert HAND_TUNED in complete
+
+
+def test_a_resumed_study_draws_new_configurations(tmp_path, untrained):
+    """Each resumption seeds TPE anew (it once restarted with the same seed, so that --trials 1, 2, 3 in a row
+    drew the same configuration three times)."""
+    for trials in ("1", "2", "3"):
+        tune.main(_quick(tmp_path, "--trials", trials, "--no-enqueue"))
+    draws = [trial.params for trial in tune.open_study(tune.parse_args(_quick(tmp_path))).trials]
+    assert len(draws) == 3 and draws[0] != draws[1] != draws[2] != draws[0]
+    assert tune.sampler_seed(0, 0, 3) != tune.sampler_seed(0, 1, 2)
+
+
+@pytest.mark.parametrize("storage", ["sqlite:/study.db", "sqlite://study.db", "postgres://user@host/db", "journal:x"])
+def test_a_malformed_storage_url_is_refused(storage, capsys):
+    with pytest.raises(SystemExit):
+        tune.parse_args(["--storage", storage])
+    assert f"{storage!r} is neither a journal file path nor an RDB URL" in capsys.readouterr().err
+
+
+def test_storages_journal_files_and_rdb_urls(tmp_path):
+    for storage in ("sqlite:///study.db", "postgresql+psycopg2://user@host/db", "runs/study.journal", "./a:b.journal"):
+        assert tune.parse_args(["--storage", storage]).storage == storage
+    rdb = tune.storage_of(f"sqlite:///{tmp_path / 'study.db'}", tmp_path, "qmix")
+    assert rdb.get_heartbeat_interval() == tune.HEARTBEAT_INTERVAL  # a killed worker's trial is retried there too
+
+
+def test_the_help_shows_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        tune.parse_args(["--help"])
+    out = " ".join(capsys.readouterr().out.split())  # as wrapped for any terminal
+    assert "(default: 12)" in out and f"(default: {tune.DEFAULT_OUT})" in out and "(default: gaxnet)" in out
+
+
 def test_the_search_space_gives_constructor_arguments():
-    params = tune.sample_hyperparams(optuna.trial.FixedTrial({**tune.HAND_TUNED, "lr_decay": True}))
+    params = sample_hyperparams(optuna.trial.FixedTrial({**HAND_TUNED, "lr_decay": True}))
     assert params["gradient_steps"] == 4 and params["n_envs"] == 8 and params["learning_rate"] == "lin_0.002"
     assert params["env_kwargs"] == {"time_feature": False, "shaping_separation": 0.0} and params["tau"] == 1.0
-    assert tune.sample_hyperparams(optuna.trial.FixedTrial(tune.TIME_AWARE))["gamma"] == 1.0
-    separated = tune.sample_hyperparams(optuna.trial.FixedTrial({**tune.HAND_TUNED, "shaping_separation": 5.0}))
+    assert sample_hyperparams(optuna.trial.FixedTrial(TIME_AWARE))["gamma"] == 1.0
+    separated = sample_hyperparams(optuna.trial.FixedTrial({**HAND_TUNED, "shaping_separation": 5.0}))
     assert separated["env_kwargs"]["shaping_separation"] == 5.0
+    assert not {"reward_transforms", "replay_buffer_class", "shaping_coef", "prioritized_replay"} & set(params)
+    parts = sample_hyperparams(optuna.trial.FixedTrial({**HAND_TUNED, "shaping_coef": 3.0, "prioritized_replay": True}))
+    assert parts["reward_transforms"] == {"potential_shaping": 3.0}  # the old parameters, as the new arguments
+    assert parts["replay_buffer_class"] == "PrioritizedEpisodeReplayBuffer"
+    assert parts["replay_buffer_kwargs"] == search_spaces.PRIORITIZED_REPLAY
 
 
 @pytest.mark.parametrize(
     ("learner", "trial", "episodes"),
     [
-        ("qmix", {**tune.HAND_TUNED, "lr_decay": True, "batch_size": 32}, 64),
-        ("mappo", {**tune.PPO_DEFAULTS, "n_envs": 4, "n_steps": 40, "lr_decay": True, "normalize": True}, 16),
+        ("qmix", {**HAND_TUNED, "lr_decay": True, "batch_size": 32}, 64),
+        ("mappo", {**PPO_DEFAULTS, "n_envs": 4, "n_steps": 40, "lr_decay": True, "normalize": True}, 16),
     ],
 )
 def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
@@ -76,7 +184,7 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
     from sb3_gaxnet.reproduce.runs import build_learner
     from uav_urllc import UAVURLLCConfig
 
-    params = tune.trial_hyperparams(learner, optuna.trial.FixedTrial(trial))
+    params = tune.learner_hyperparams(learner, optuna.trial.FixedTrial(trial))
     budget = tune.Budget(seeds=(0,), episodes=episodes, eval_every=episodes // 2, eval_episodes=2, final_episodes=4)
     reports = []
     chunked = tune.train_seeds(learner, params, budget, report=lambda step, value: reports.append(step))
@@ -89,7 +197,7 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
 
 def test_a_population_trial_trains_the_same_seeds():
     """``--population`` trains a trial's seeds as one Population: the same final returns and reports."""
-    params = tune.trial_hyperparams("qmix", optuna.trial.FixedTrial({**tune.HAND_TUNED, "batch_size": 32}))
+    params = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
     budget = tune.Budget(seeds=(0, 1), episodes=64, eval_every=32, eval_episodes=2, final_episodes=4)
     alone, together = [], []
     finals = tune.train_seeds("qmix", params, budget, report=lambda step, value: alone.append((step, value)))

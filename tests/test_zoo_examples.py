@@ -7,12 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_gaxnet import GAXNetQMIX, RNNPolicy
+from sb3_gaxnet import QMIX, VDN, GAXNetQMIX, RNNPolicy, train
+from sb3_gaxnet.common.buffers import PrioritizedEpisodeReplayBuffer
+from sb3_gaxnet.enjoy import load_run_yaml
 from sb3_gaxnet.reproduce.runs import build_learner
 from sb3_gaxnet.zoo import (
+    ZooConfigError,
     config_path,
     convert_gaxnet_qmix_params,
     load_hyperparams,
+    make_model,
     packaged_configs,
     zoo_argv,
 )
@@ -42,7 +46,8 @@ def test_zoo_argv_adds_the_packaged_config_once(tmp_path):
     mine.write_text("{}")
     assert zoo_argv([*argv, "--conf-file", str(mine)]) == [*argv, "--conf-file", str(mine)]
     assert zoo_argv(["train.py", "--algo", "ppo"]) == ["train.py", "--algo", "ppo"]
-    from sb3_gaxnet.tune import HAND_TUNED
+    assert zoo_argv(["train.py", "--algo", "vdn"])[-1] == config_path("qmix")  # VDN: QMIX's entries, mixer vdn
+    from sb3_gaxnet.search_spaces import HAND_TUNED
 
     zoo_params = {key: value for key, value in HAND_TUNED.items() if key != "time_feature"}
     converted = convert_gaxnet_qmix_params(zoo_params)
@@ -97,6 +102,56 @@ def test_zoo_train_writes_a_model_that_load_restores(tmp_path, algo):
         cwd=tmp_path,
     )
     assert "Episode Reward" in enjoy or "Atari" in enjoy or enjoy  # rl_zoo3 prints its episode summary
+
+
+@pytest.mark.parametrize(
+    ("algo", "conf_file", "message"),
+    [
+        (
+            "qmix",
+            "gaxnet_qmix_tuned",
+            "--algo qmix trains RNNPolicy, but .*gaxnet_qmix_tuned.yml sets policy 'GAXNetPolicy': "
+            "its entries are for --algo gaxnet_qmix",
+        ),
+        ("gaxnet_qmix", "qmix", "its entries are for --algo qmix or vdn"),
+        ("ppo", "ppo_tuned", "python -m sb3_gaxnet.reproduce --learners ps_ppo --hparams tuned"),
+        ("gaxnet_qmix", "mappo", "python -m sb3_gaxnet.reproduce --learners mappo --hparams paper"),
+    ],
+)
+def test_zoo_train_refuses_a_file_for_another_algorithm(tmp_path, monkeypatch, algo, conf_file, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit, match=message):
+        train.main(["--algo", algo, "--env", "UAVURLLC-v0", "--conf-file", conf_file, "-f", str(tmp_path)])
+    assert not (tmp_path / algo).exists()  # refused before the Zoo made its run folder
+
+
+def test_zoo_train_vdn_is_qmix_with_the_sum(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    train.main(
+        ["--algo", "vdn", "--env", "UAVURLLC-v0", "-n", "40", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "-1", *TINY]
+    )
+    run_dir = tmp_path / "vdn" / "UAVURLLC-v0_1"
+    model = VDN.load(run_dir / "UAVURLLC-v0.zip")
+    assert model.mixer == "vdn" and isinstance(model.policy, RNNPolicy)
+    with open(run_dir / "UAVURLLC-v0" / "config.yml") as f:
+        assert load_run_yaml(f)["mixer"] == "vdn"  # the saved config says what trained
+
+
+def test_make_model_builds_a_zoo_files_model():
+    model = make_model("gaxnet_qmix_tuned", env_id="UAVURLLC-v0", seed=0)
+    params = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
+    assert type(model) is GAXNetQMIX and model.n_envs == params["n_envs"] == 8 and model.seed == 0
+    assert model.gradient_steps == params["gradient_steps"] and model.policy_kwargs["dueling"]
+    assert isinstance(model.replay_buffer, PrioritizedEpisodeReplayBuffer)
+    assert model.env.get_attr("config")[0].time_feature == params["env_kwargs"]["time_feature"]
+    model.learn(20 * model.n_envs)
+    vdn = make_model("qmix_fast", algo="vdn", batch_size=4)
+    assert type(vdn) is VDN and vdn.mixer == "vdn" and vdn.batch_size == 4
+    assert type(make_model("qmix", env_id="UAVURLLC6-v0")) is QMIX
+    with pytest.raises(ZooConfigError, match="--learners ps_ppo"):
+        make_model("ppo_tuned")
+    with pytest.raises(ZooConfigError, match="its entries are for --algo gaxnet_qmix"):
+        make_model("gaxnet_qmix", algo="qmix")
 
 
 def test_zoo_optimize_two_trials(tmp_path):
