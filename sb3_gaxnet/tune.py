@@ -28,12 +28,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
-import itertools
 import json
 import math
 import os
-import re
 import socket
 import sys
 from pathlib import Path
@@ -41,17 +38,12 @@ from typing import Any
 
 from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, TRAINED
 from sb3_gaxnet.search_spaces import ADDED_PARAMETERS, PPO_LEARNERS, enqueued_trials, trial_hyperparams
+from sb3_gaxnet.studies import retry_stale_trials, sampler_seed, storage_argument, storage_of
 
 #: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
 LEARNERS = TRAINED
 #: Where studies go unless ``--out`` says otherwise (the committed studies are under ``docs/results/tuning``).
 DEFAULT_OUT = "tuning_runs"
-#: How often a trial's process tells an RDB storage it is alive, and how long a silent one stays RUNNING (seconds).
-HEARTBEAT_INTERVAL, HEARTBEAT_GRACE = 60, 180
-#: How many times a trial whose worker was killed is run again.
-MAX_RETRIES = 3
-#: ``--storage`` values that are RDB URLs rather than journal files: ``<dialect>[+driver]:``.
-RDB_URL = re.compile(r"(sqlite|postgresql|mysql)(\+\w+)?:")
 
 
 def learner_hyperparams(learner: str, trial) -> dict[str, Any]:
@@ -146,89 +138,6 @@ def objective(trial, learner: str, budget: Budget, population: bool = False) -> 
     return iqm(finals)
 
 
-def storage_argument(text: str) -> str:
-    """A ``--storage`` value, checked: a journal file path, or an RDB URL ``sqlite:///path``, ``postgresql://...``
-    or ``mysql://...`` (with an optional ``+driver``).
-
-    :raises argparse.ArgumentTypeError: anything else that starts like a URL (``sqlite:/study.db``, ``sqlite://x``,
-        ``postgres://...``), which would otherwise be read as the name of a journal file
-    """
-    if not re.match(r"[A-Za-z][\w+.-]*:", text):
-        return text  # a path
-    url = RDB_URL.match(text)
-    if url and text[url.end() :].startswith("///" if url.group(1) == "sqlite" else "//"):
-        return text
-    raise argparse.ArgumentTypeError(
-        f"{text!r} is neither a journal file path nor an RDB URL: pass a path (e.g. tuning_runs/gaxnet/study.journal), "
-        "sqlite:///relative/study.db or sqlite:////absolute/study.db, postgresql://user@host/db or mysql://user@host/db"
-    )
-
-
-def repair_journal(path: Path) -> None:
-    """Cut the journal ``path`` back to its last complete record where a kill during a write left a partial one (Optuna
-    would append the next record to it, and every read after that would fail), keeping the original beside it as
-    ``<name>.<k>.bak``. It runs under the journal's lock, so no worker is writing meanwhile."""
-    from optuna.storages.journal import JournalFileSymlinkLock
-
-    lock = JournalFileSymlinkLock(str(path))
-    lock.acquire()
-    try:
-        lines = path.read_bytes().splitlines(keepends=True)
-        complete = next((i for i, line in enumerate(lines) if not _is_record(line)), len(lines))
-        if complete == len(lines):
-            return
-        backups = (path.with_name(f"{path.name}.{k}.bak") for k in itertools.count())
-        backup = next(candidate for candidate in backups if not candidate.exists())
-        backup.write_bytes(b"".join(lines))
-        os.truncate(path, sum(map(len, lines[:complete])))
-    finally:
-        lock.release()
-    print(
-        f"{path}: line {complete + 1} of {len(lines)} is not a complete record (a write was interrupted); the journal is "
-        f"cut to its first {complete} records, and the original kept as {backup}",
-        flush=True,
-    )
-
-
-def _is_record(line: bytes) -> bool:
-    """Whether ``line`` is a complete journal record: one JSON object and its newline."""
-    try:
-        return line.endswith(b"\n") and isinstance(json.loads(line), dict)
-    except ValueError:
-        return False
-
-
-def _retry():
-    """Optuna's callback that enqueues a stale trial again, up to :data:`MAX_RETRIES` times (experimental in Optuna)."""
-    import warnings
-
-    import optuna
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRIES)
-
-
-def storage_of(storage: str | None, out: Path, learner: str):
-    """An Optuna storage: an RDB URL with heartbeats (a trial whose process stops beating is retried), else a journal
-    file (default ``<out>/<learner>/study.journal``), repaired if a kill cut its last record."""
-    import optuna
-    from optuna.storages.journal import JournalFileBackend
-
-    if storage is not None and RDB_URL.match(storage):
-        return optuna.storages.RDBStorage(
-            storage,
-            heartbeat_interval=HEARTBEAT_INTERVAL,
-            grace_period=HEARTBEAT_GRACE,
-            heartbeat_stale_trial_callback=_retry(),
-        )
-    path = Path(storage) if storage is not None else out / learner / "study.journal"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    backend = JournalFileBackend(str(path))  # creates the file
-    repair_journal(path)
-    return optuna.storages.JournalStorage(backend)
-
-
 def open_study(args: argparse.Namespace):
     import optuna
 
@@ -243,14 +152,6 @@ def open_study(args: argparse.Namespace):
 
 def _budget(args: argparse.Namespace) -> Budget:
     return Budget(tuple(range(args.seeds)), args.episodes, args.eval_every, args.eval_episodes, args.final_episodes)
-
-
-def sampler_seed(seed: int, worker: int, trials: int) -> int:
-    """The TPE seed of ``worker`` when the study holds ``trials`` trials: a function of all three, so that neither two
-    workers nor two resumptions of a study draw the same configurations."""
-    import numpy as np
-
-    return int(np.random.SeedSequence([seed, worker, trials]).generate_state(1)[0])
 
 
 def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
@@ -274,38 +175,6 @@ def _finished(study) -> int:
 
     states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     return len(study.get_trials(deepcopy=False, states=states))
-
-
-def _worker_gone(trial, now: datetime.datetime) -> bool:
-    """Whether the process running ``trial`` is gone: its recorded worker (this host's) has exited, or it recorded
-    none (a tuner from before the record, unless the trial started this very minute and is about to record it). A
-    process id reused since reads as alive: that trial waits for a later resumption."""
-    worker = trial.user_attrs.get("worker")
-    if worker is None:
-        return trial.datetime_start < now - datetime.timedelta(minutes=1)
-    if worker["host"] != socket.gethostname():
-        return False  # another machine's: an RDB storage's heartbeat retries it
-    try:
-        os.kill(worker["pid"], 0)  # signal 0 only asks whether the process exists
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        pass  # it exists, another user's
-    return False
-
-
-def retry_stale_trials(study) -> list[int]:
-    """Fail the RUNNING trials whose worker is gone (:func:`_worker_gone`) and enqueue each again with its parameters
-    (up to :data:`MAX_RETRIES` times, as Optuna's heartbeat does for RDB storages); return their numbers."""
-    import optuna
-
-    retry = _retry()
-    now = datetime.datetime.now()
-    stale = [trial for trial in study.get_trials(states=(optuna.trial.TrialState.RUNNING,)) if _worker_gone(trial, now)]
-    for trial in stale:
-        study.tell(trial.number, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
-        retry(study, trial)
-    return [trial.number for trial in stale]
 
 
 def run(args: argparse.Namespace) -> None:

@@ -9,7 +9,7 @@ import sys
 import optuna
 import pytest
 
-from sb3_gaxnet import search_spaces, tune
+from sb3_gaxnet import search_spaces, studies, tune
 from sb3_gaxnet.search_spaces import HAND_TUNED, PPO_DEFAULTS, TIME_AWARE, sample_hyperparams
 
 TINY = ["--episodes", "20", "--eval-every", "10", "--eval-episodes", "2", "--final-episodes", "2"]
@@ -132,7 +132,7 @@ def test_a_resumed_study_draws_new_configurations(tmp_path, untrained):
         tune.main(_quick(tmp_path, "--trials", trials, "--no-enqueue"))
     draws = [trial.params for trial in tune.open_study(tune.parse_args(_quick(tmp_path))).trials]
     assert len(draws) == 3 and draws[0] != draws[1] != draws[2] != draws[0]
-    assert tune.sampler_seed(0, 0, 3) != tune.sampler_seed(0, 1, 2)
+    assert studies.sampler_seed(0, 0, 3) != studies.sampler_seed(0, 1, 2)
 
 
 @pytest.mark.parametrize("storage", ["sqlite:/study.db", "sqlite://study.db", "postgres://user@host/db", "journal:x"])
@@ -145,8 +145,8 @@ def test_a_malformed_storage_url_is_refused(storage, capsys):
 def test_storages_journal_files_and_rdb_urls(tmp_path):
     for storage in ("sqlite:///study.db", "postgresql+psycopg2://user@host/db", "runs/study.journal", "./a:b.journal"):
         assert tune.parse_args(["--storage", storage]).storage == storage
-    rdb = tune.storage_of(f"sqlite:///{tmp_path / 'study.db'}", tmp_path, "qmix")
-    assert rdb.get_heartbeat_interval() == tune.HEARTBEAT_INTERVAL  # a killed worker's trial is retried there too
+    rdb = studies.storage_of(f"sqlite:///{tmp_path / 'study.db'}", tmp_path, "qmix")
+    assert rdb.get_heartbeat_interval() == studies.HEARTBEAT_INTERVAL  # a killed worker's trial is retried there too
 
 
 def test_the_help_shows_the_defaults(capsys):

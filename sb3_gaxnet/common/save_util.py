@@ -41,16 +41,17 @@ def _remove_abandoned(final: pathlib.Path) -> None:
     """Remove the partial files of ``final`` whose writing process is gone (killed during a save)."""
     for partial in final.parent.glob(f".{final.name}.*.partial"):
         pid = partial.name[len(final.name) + 2 :].split(".", 1)[0]
-        if pid.isdigit() and not _running(int(pid)):
+        if pid.isdigit() and not process_running(int(pid)):
             with contextlib.suppress(FileNotFoundError):
                 partial.unlink()
 
 
-def _running(pid: int) -> bool:
+def process_running(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this machine (signal 0 only asks)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True  # another user's process
+        return True  # another user's
     return True
