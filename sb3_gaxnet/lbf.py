@@ -85,15 +85,15 @@ def foraging_pair_features(own: np.ndarray, n: int, n_agents: int = 2) -> tuple[
     return relative, seen
 
 
-def make_foraging(reward: str = "sum", pair_features: bool = True) -> PettingZooJointEnv:
+def make_foraging(reward: str = "sum", pair_features: bool = True, time_feature: bool = False) -> PettingZooJointEnv:
     """LBF's ``Foraging-8x8-2p-2f-coop-v3`` as a joint env (the entry point of :data:`FORAGING_ID`).
 
     :param reward: how the agents' rewards become the team reward: ``"sum"`` (LBF's usual return), ``"mean"``
     :param pair_features: give the attention policies the other agent's relative position and level
+    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``)
     """
-    return PettingZooJointEnv(
-        ForagingParallelEnv(), pair_features=foraging_pair_features if pair_features else None, reward=reward
-    )
+    pairs = foraging_pair_features if pair_features else None
+    return PettingZooJointEnv(ForagingParallelEnv(), pair_features=pairs, reward=reward, time_feature=time_feature)
 
 
 def register_envs() -> None:

@@ -42,6 +42,7 @@ def make_simple_spread(
     reward: str = "sum",
     pair_features: bool = True,
     render_mode: str | None = None,
+    time_feature: bool = False,
 ) -> PettingZooJointEnv:
     """``mpe2.simple_spread_v4`` with discrete actions, wrapped by :class:`~sb3_gaxnet.PettingZooJointEnv`
     (the entry point of :data:`SIMPLE_SPREAD_ID`).
@@ -53,6 +54,7 @@ def make_simple_spread(
     :param pair_features: give the attention policies the other agents' relative positions
         (:func:`spread_pair_features`); ``False``: each agent's own observation only
     :param render_mode: mpe2's (``"rgb_array"`` or ``None``)
+    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``)
     """
     try:
         from mpe2 import simple_spread_v4
@@ -63,7 +65,8 @@ def make_simple_spread(
     env = simple_spread_v4.parallel_env(
         N=N, max_cycles=max_cycles, local_ratio=local_ratio, continuous_actions=False, render_mode=render_mode
     )
-    return PettingZooJointEnv(env, pair_features=spread_pair_features if pair_features else None, reward=reward)
+    pairs = spread_pair_features if pair_features else None
+    return PettingZooJointEnv(env, max_cycles, pair_features=pairs, reward=reward, time_feature=time_feature)
 
 
 def register_envs() -> None:

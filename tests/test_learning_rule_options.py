@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
 from sb3_gaxnet.common.reward_transforms import PotentialShaping, TrainingCost, make_reward_transforms
-from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, training_rewards
+from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, masked_td_error, training_rewards
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore, make_uav_vec_env
 from uav_urllc.core import agent_rewards
 from uav_urllc.shaping import CollisionCost, DistancePotential
@@ -331,3 +332,51 @@ def test_the_per_agent_td_loss_needs_agent_rewards():
     model = GAXNetQMIX("RNNPolicy", NoAgentRewards(make_uav_vec_env(2, seed=0)), agent_td_coef=1.0, **TINY)
     with pytest.raises(ValueError, match=r"needs each agent's part of the reward .* envs \[0, 1\] have none"):
         model.learn(40)
+
+
+# ---------------------------------------------------------------- Huber loss, exploration by steps
+def test_the_huber_loss_is_the_squared_error_near_the_target_and_linear_beyond():
+    batch = EpisodeBatch(
+        observations={},
+        actions=th.zeros(1, 4, 1, dtype=th.long),
+        rewards=th.zeros(1, 4, 1),
+        terminated=th.zeros(1, 4, 1),
+        mask=th.tensor([[[1.0], [1.0], [1.0], [0.0]]]),  # the last step is padding
+    )
+    values, targets = th.tensor([[[0.5], [3.0], [-2.0], [100.0]]]), th.zeros(1, 4, 1)
+    squared, errors = masked_td_error(batch, values, targets)
+    huber, same_errors = masked_td_error(batch, values, targets, huber_delta=1.0)
+    assert squared.item() == pytest.approx((0.25 + 9.0 + 4.0) / 3)
+    assert huber.item() == pytest.approx((0.25 + (2 * 3.0 - 1) + (2 * 2.0 - 1)) / 3)  # linear beyond delta
+    th.testing.assert_close(errors, same_errors)
+    model = _collected(0.0, huber_delta=0.1)
+    batch = model.replay_buffer.sample(4)
+    loss = model.compute_loss(batch)
+    assert model.learning_rule.huber_delta == 0.1
+    assert loss.loss.item() <= float(((loss.td_error**2).sum() / batch.mask.sum()).item())
+    with pytest.raises(ValueError, match=r"huber_delta must be None or a finite number > 0, got 0"):
+        GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), huber_delta=0)
+
+
+def test_exploration_by_steps_falls_over_that_many_steps_whatever_the_run():
+    for budget in (400, 800):
+        model = GAXNetQMIX(
+            "RNNPolicy", make_uav_vec_env(2, seed=0), exploration_initial_eps=1.0, exploration_steps=200, **TINY
+        )
+        rates = []  # (steps so far, epsilon), recorded before each step's update of epsilon
+        model.learn(budget, callback=RecordRate(rates))
+        before = [rate for steps, rate in rates if steps < 200]
+        assert before[0] == 1.0 and all(rate > 0.05 for rate in before[1:])
+        assert all(rate == pytest.approx(0.05) for steps, rate in rates if steps > 200)
+    with pytest.raises(ValueError, match="exploration_steps must be None or a finite number > 0, got -5"):
+        GAXNetQMIX("RNNPolicy", make_uav_vec_env(1), exploration_steps=-5)
+
+
+class RecordRate(BaseCallback):
+    def __init__(self, rates):
+        super().__init__()
+        self.rates = rates
+
+    def _on_step(self):
+        self.rates.append((self.model.num_timesteps - 2, self.model.exploration_rate))
+        return True

@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 import torch as th
+from coop_env import DistinctChoiceEnv
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 from pettingzoo import ParallelEnv
+from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_gaxnet import GAXNetQMIX
+from sb3_gaxnet import QMIX, GAXNetQMIX
 from sb3_gaxnet.common.wrappers import PettingZooJointEnv
 from uav_urllc import uav_urllc_v0
 from uav_urllc.spaces import other_agents, split_agent_observation
@@ -333,3 +335,41 @@ def test_attention_policies_without_pair_features_attend_to_nobody(policy):
         q, state, extras = model.q_net(tensors, model.q_net.initial_state(1))
     assert th.isfinite(q).all()
     assert th.count_nonzero(extras["attention"]) == 0 and th.count_nonzero(extras["sr"]) == 0
+
+
+def test_the_time_feature_of_a_pettingzoo_env():
+    """The remaining time (T - t) / T as the last own feature and state entry; the end at T a termination."""
+    plain = PettingZooJointEnv(DistinctChoiceEnv(max_cycles=5))
+    env = PettingZooJointEnv(DistinctChoiceEnv(max_cycles=5), time_feature=True)
+    assert env.observation_space["own"].shape == (3, plain.observation_space["own"].shape[1] + 1)
+    assert env.observation_space["state"].shape == (plain.observation_space["state"].shape[0] + 1,)
+    obs, _ = env.reset(seed=0)
+    plain_obs, _ = plain.reset(seed=0)
+    np.testing.assert_array_equal(obs["own"][:, :-1], plain_obs["own"])
+    remaining = [obs["own"][:, -1]]
+    for _ in range(5):
+        obs, _, terminated, truncated, _ = env.step(np.array([0, 1, 2]))
+        remaining.append(obs["own"][:, -1])
+        assert obs["state"][-1] == remaining[-1][0] and env.observation_space.contains(obs)
+    np.testing.assert_allclose(np.stack(remaining)[:, 0], [1.0, 0.8, 0.6, 0.4, 0.2, 0.0], atol=1e-6)
+    assert terminated and not truncated  # the time limit is part of the task now
+    _, _, plain_terminated, plain_truncated, _ = [plain.step(np.array([0, 1, 2])) for _ in range(5)][-1]
+    assert plain_truncated and not plain_terminated
+    model = QMIX(
+        env=make_vec_env(lambda: PettingZooJointEnv(DistinctChoiceEnv(), time_feature=True), n_envs=2),
+        batch_size=4,
+        buffer_size=50,
+    )
+    model.learn(60)
+    assert model.replay_buffer.terminated[: model.replay_buffer.n_episodes].sum() == model.replay_buffer.n_episodes
+    with pytest.raises(ValueError, match="time_feature=True needs the episode length"):
+        PettingZooJointEnv(NoCycles(), time_feature=True)
+
+
+class NoCycles(DistinctChoiceEnv):
+    """An env that does not say how long its episodes are."""
+
+    def __getattribute__(self, name):
+        if name == "max_cycles":
+            raise AttributeError(name)
+        return super().__getattribute__(name)

@@ -104,6 +104,15 @@ def test_zoo_train_writes_a_model_that_load_restores(tmp_path, algo):
     assert "Episode Reward" in enjoy or "Atari" in enjoy or enjoy  # rl_zoo3 prints its episode summary
 
 
+def test_zoo_train_with_sb3_subproc_vec_env(tmp_path):
+    """The Zoo's ``--vec-env subproc``: the workers are asked for the env's declared attributes with ``has_attr``
+    (a ``get_attr`` of a missing one killed the worker, and the parent saw EOFError)."""
+    args = ["-m", "sb3_gaxnet.train", "--algo", "qmix", "--env", "UAVURLLC-v0", "-n", "200", "-f", str(tmp_path)]
+    _run([*args, "--seed", "0", "--eval-freq", "-1", "--vec-env", "subproc", *TINY, "n_envs:2"], cwd=tmp_path)
+    model = GAXNetQMIX.load(tmp_path / "qmix" / "UAVURLLC-v0_1" / "UAVURLLC-v0.zip")
+    assert model.n_envs == 2 and model.num_timesteps >= 200
+
+
 @pytest.mark.parametrize(
     ("algo", "conf_file", "message"),
     [
@@ -200,6 +209,7 @@ def test_zoo_optimize_two_trials(tmp_path):
         ("qmix_vs_gaxnet.py", ["--episodes", "3"], "asymmetry MSE"),
         ("decentralized_execution.py", ["--episodes", "3"], "each UAV sends 96 bits per slot"),
         ("deploy_on_more_uavs.py", ["--episodes", "8", "--eval-episodes", "2"], "| UAVURLLC8-v0 | 8 |"),
+        ("one_uav.py", ["--episodes", "4", "--eval-episodes", "2"], "| greedy chase |"),
     ],
 )
 def test_examples_run(tmp_path, script, args, expected):
@@ -207,6 +217,9 @@ def test_examples_run(tmp_path, script, args, expected):
     assert expected in out
     if script == "quickstart.py":
         assert (tmp_path / "model.zip").exists()
+    if script in ("deploy_on_more_uavs.py", "one_uav.py"):  # the table, written outside docs/ by default
+        (table,) = tmp_path.glob("*_out/results.md")
+        assert expected in table.read_text()
 
 
 def test_example_quickstart_model_predicts(tmp_path):

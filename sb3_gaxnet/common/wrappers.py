@@ -114,6 +114,11 @@ class PettingZooJointEnv(gym.Env):
     :param share_observations: give each agent the other agents' full observations (centralised
         execution); not together with ``pair_features``
     :param reward: ``"sum"``, ``"mean"`` or ``"team"``, how the agents' rewards become the scalar reward
+    :param time_feature: append the remaining time (T - t) / T (t steps played of T = ``max_episode_steps``) to
+        every agent's ``own`` features and to the ``state``, and end the episode at T with a termination instead
+        of a truncation: the time limit becomes part of the task, which the agents then see (Pardo et al. 2018,
+        "Time Limits in Reinforcement Learning"; the UAV task's ``time_feature``). ``pair_features`` still sees
+        the agent's observation without it
     """
 
     metadata = {"render_modes": ["rgb_array"]}
@@ -126,6 +131,7 @@ class PettingZooJointEnv(gym.Env):
         pair_features: PairFeatures | None = None,
         share_observations: bool = False,
         reward: str = "sum",
+        time_feature: bool = False,
     ) -> None:
         if pair_features is not None and share_observations:
             raise ValueError(
@@ -156,12 +162,22 @@ class PettingZooJointEnv(gym.Env):
         self._others = other_agents(n)
         flat = [spaces.flatten_space(space) for space in inner]
         low, high = np.stack([s.low for s in flat]), np.stack([s.high for s in flat])  # (N, D)
+        self.max_episode_steps = max_episode_steps or self._find_max_cycles(env)
+        self.time_feature, self._t = bool(time_feature), 0
+        if self.time_feature and not self.max_episode_steps:
+            raise ValueError("time_feature=True needs the episode length: pass max_episode_steps")
+        probe = np.clip(0.0, low, high).astype(np.float32)  # (before the time feature, which pair_features never sees)
+        low, high = self._with_time(low, 0.0), self._with_time(high, 1.0)
         self._has_state = getattr(env, "state_space", None) is not None
-        state = spaces.flatten_space(env.state_space) if self._has_state else spaces.Box(low.ravel(), high.ravel())
+        if self._has_state:
+            state = spaces.flatten_space(env.state_space)
+            state = spaces.Box(self._with_time(state.low, 0.0), self._with_time(state.high, 1.0))
+        else:
+            state = spaces.Box(low.ravel(), high.ravel())
         if share_observations:
             others = spaces.Box(low[self._others], high[self._others], dtype=np.float32)
         elif pair_features is not None:
-            probe, self.pair_dim = np.clip(0.0, low, high).astype(np.float32), None
+            self.pair_dim = None
             widths = [self._pairs(probe[i], i)[0].shape[1] for i in range(n)]
             if len(set(widths)) != 1:
                 raise ValueError(f"pair_features must return the same number P of features for every agent, got {widths}")
@@ -181,8 +197,14 @@ class PettingZooJointEnv(gym.Env):
         self.action_space = spaces.MultiDiscrete([self.n_actions] * n)
         #: observation keys built from ``own``: the learners' replay stores ``own`` only and rebuilds these
         self.own_views = ("others",) * self.share_observations + ("state",) * (not self._has_state)
-        self.max_episode_steps = max_episode_steps or self._find_max_cycles(env)
         self.render_mode = getattr(env, "render_mode", None)
+
+    def _with_time(self, values: np.ndarray, time: float) -> np.ndarray:
+        """``values`` (``(N, D)`` per agent, or a flat state) with the time feature ``time`` appended, if any."""
+        if not self.time_feature:
+            return values
+        column = np.full((*values.shape[:-1], 1), time, dtype=values.dtype)
+        return np.concatenate([values, column], axis=-1)
 
     @staticmethod
     def _find_max_cycles(env: ParallelEnv) -> int | None:
@@ -214,12 +236,17 @@ class PettingZooJointEnv(gym.Env):
     def _joint(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
         raw = [observations[agent] for agent in self.agents]
         inner = [obs["observation"] if self._masked else obs for obs in raw]
-        own = np.stack([spaces.flatten(space, obs) for space, obs in zip(self._inner, inner)]).astype(np.float32)
-        state = np.asarray(self.env.state(), dtype=np.float32).reshape(-1) if self._has_state else own.reshape(-1)
+        plain = np.stack([spaces.flatten(space, obs) for space, obs in zip(self._inner, inner)]).astype(np.float32)
+        remaining = 1.0 - self._t / self.max_episode_steps if self.time_feature else 0.0
+        own = self._with_time(plain, remaining)
+        if self._has_state:
+            state = self._with_time(np.asarray(self.env.state(), dtype=np.float32).reshape(-1), remaining)
+        else:
+            state = own.reshape(-1)
         if self.share_observations:
             others, observable = own[self._others], np.ones(self._others.shape, dtype=np.float32)
         elif self.pair_features is not None:
-            pairs = [self._pairs(own[i], i) for i in range(len(self.agents))]
+            pairs = [self._pairs(plain[i], i) for i in range(len(self.agents))]
             others, observable = np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
         else:
             others = np.zeros((*self._others.shape, 0), dtype=np.float32)
@@ -251,6 +278,7 @@ class PettingZooJointEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         observations, infos = self.env.reset(seed=seed, options=options)
+        self._t = 0
         return self._joint(observations), self._info(infos)
 
     def step(self, action):
@@ -270,11 +298,13 @@ class PettingZooJointEnv(gym.Env):
             raise NotImplementedError(
                 f"agents {vanished} left the env without being done; PettingZooJointEnv needs every agent until the end"
             )
+        self._t += 1
         done = [terminations[agent] or truncations[agent] for agent in self.agents]
         if any(done) and not all(done):
             raise NotImplementedError("agents that leave before the episode ends are not supported by PettingZooJointEnv")
         reward, agent_rewards = self._reward(rewards)
         terminated = all(terminations[agent] for agent in self.agents)
+        terminated = terminated or (self.time_feature and all(done) and self._t >= self.max_episode_steps)
         truncated = all(done) and not terminated
         return self._joint(observations), reward, terminated, truncated, self._info(infos, agent_rewards)
 

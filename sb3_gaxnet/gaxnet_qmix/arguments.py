@@ -47,6 +47,10 @@ def check_arguments(**arguments: Any) -> None:
     batch_size, buffer_size = arguments["batch_size"], arguments["buffer_size"]
     if batch_size < 1 or buffer_size < batch_size:
         raise ValueError(f"need 1 <= batch_size <= buffer_size (in episodes), got {batch_size} and {buffer_size}")
+    for name in ("exploration_steps", "huber_delta"):  # optional positive numbers
+        value = arguments[name]
+        if value is not None and (not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0):
+            raise ValueError(f"{name} must be None or a finite number > 0, got {value!r}")
     if arguments["mixer"] not in MIXERS:
         raise ValueError(f"mixer must be one of {MIXERS}, got {arguments['mixer']!r}")
 

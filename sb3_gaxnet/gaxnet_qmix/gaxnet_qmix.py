@@ -77,6 +77,8 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
     :param replay_buffer_kwargs: its arguments, e.g. ``{"alpha": 0.6, "beta": 0.4}`` for the prioritised one
     :param target_update_interval: update the target networks every this many episodes
     :param exploration_fraction: fraction of the run over which epsilon falls from initial to final
+    :param exploration_steps: environment steps over which epsilon falls instead, whatever the run's length
+        (EPyMARL's ``epsilon_anneal_time``); None (default): ``exploration_fraction`` of the run
     :param exploration_initial_eps: initial epsilon of the per-agent epsilon-greedy exploration
     :param exploration_final_eps: final epsilon
     :param max_grad_norm: gradient-norm clipping (> 0)
@@ -84,6 +86,9 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
     :param mixer_kwargs: ``embed_dim`` (32) and ``hypernet_dim`` (64) of the QMIX mixer
     :param td_lambda: lambda of TD(lambda) targets; 0 gives one-step targets
     :param double_q: pick the next action with the online network (double Q-learning)
+    :param huber_delta: the TD loss: the squared error (None, the default and PyMARL's), or the Huber loss with
+        this delta (quadratic within delta of the target, linear beyond: large TD errors pull no harder than delta;
+        SB3's DQN uses 1)
     :param reward_transforms: changes of the *training* reward (:mod:`sb3_gaxnet.common.reward_transforms`): a
         mapping of names to coefficients (``{"potential_shaping": 1.0, "training_cost": 0.5}``) or a list of
         transforms; each uses the term its env declares unless given one. None (default, the paper's) leaves
@@ -133,6 +138,7 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         target_update_interval: int = 200,
         exploration_fraction: float = 0.2,
+        exploration_steps: int | None = None,
         exploration_initial_eps: float = 0.3,
         exploration_final_eps: float = 0.05,
         max_grad_norm: float = 10.0,
@@ -140,6 +146,7 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         mixer_kwargs: dict[str, Any] | None = None,
         td_lambda: float = 0.0,
         double_q: bool = True,
+        huber_delta: float | None = None,
         reward_transforms: Mapping[str, float] | Sequence[RewardTransform] | None = None,
         advantage_coef: float = 0.0,
         agent_td_coef: float = 0.0,
@@ -185,6 +192,7 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         )
         self.target_update_interval = target_update_interval
         self.exploration_fraction = exploration_fraction
+        self.exploration_steps = exploration_steps
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.max_grad_norm = max_grad_norm
@@ -192,6 +200,7 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         self.mixer_kwargs = mixer_kwargs or {}
         self.td_lambda = td_lambda
         self.double_q = double_q
+        self.huber_delta = huber_delta
         self.reward_transforms = make_reward_transforms(reward_transforms)
         self.advantage_coef = advantage_coef
         self.agent_td_coef = agent_td_coef
@@ -234,9 +243,8 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         self._convert_train_freq()
         self._create_aliases()
         self.target_value_cache = EpisodeValueCache()  #: the target network's kept Q-values (``max_bytes``: its limit)
-        self.exploration_schedule = LinearSchedule(
-            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
-        )
+        fraction = self.exploration_fraction if self.exploration_steps is None else 1.0
+        self.exploration_schedule = LinearSchedule(self.exploration_initial_eps, self.exploration_final_eps, fraction)
 
     def _bind_env(self) -> None:
         """What the model reads from its env: the episode length, the views of ``own``, the reward transforms' terms."""
@@ -245,7 +253,7 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
             self.own_views = tuple(declared_attribute(self.env, "own_views") or ())
         transforms = tuple(transform.bind(self.env) for transform in self.reward_transforms)
         #: the structure of the loss (:mod:`sb3_gaxnet.gaxnet_qmix.targets`), its transforms bound to the env's terms
-        self.learning_rule = LearningRule(self.double_q, self.agent_td_coef, transforms)
+        self.learning_rule = LearningRule(self.double_q, self.agent_td_coef, transforms, self.huber_delta)
 
     def _make_replay_buffer(self) -> EpisodeReplayBuffer:
         return self.replay_buffer_class(  # type: ignore[call-arg]

@@ -104,5 +104,8 @@ class RolloutCollection:
         return RolloutReturn(n_steps * env.num_envs, n_episodes, continue_training=True)
 
     def _on_step(self) -> None:
-        self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
+        # epsilon falls over a fraction of the run, or over exploration_steps env steps whatever the run's length
+        steps = self.exploration_steps
+        progress_remaining = self._current_progress_remaining if steps is None else 1.0 - self.num_timesteps / steps
+        self.exploration_rate = self.exploration_schedule(max(progress_remaining, 0.0))
         self.logger.record("rollout/exploration_rate", self.exploration_rate)

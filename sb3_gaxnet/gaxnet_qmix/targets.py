@@ -41,11 +41,13 @@ class LearningRule(NamedTuple):
     :param double_q: pick the next action with the online network
     :param agent_td_coef: beta of the per-agent TD loss (0: none)
     :param transforms: the reward transforms, bound to their terms
+    :param huber_delta: the TD loss is the squared error (None), or the Huber loss with this delta
     """
 
     double_q: bool = True
     agent_td_coef: float = 0.0
     transforms: tuple[RewardTransform, ...] = ()
+    huber_delta: float | None = None
 
 
 class LossParts(NamedTuple):
@@ -129,12 +131,21 @@ def training_rewards(
     return rewards
 
 
-def masked_squared_error(batch: EpisodeBatch, values: th.Tensor, targets: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """The masked mean squared TD error (importance-weighted with prioritised replay) and the masked errors."""
+def masked_td_error(
+    batch: EpisodeBatch, values: th.Tensor, targets: th.Tensor, huber_delta: float | None = None
+) -> tuple[th.Tensor, th.Tensor]:
+    """The masked mean of the squared TD errors (or their Huber loss with ``huber_delta``: ``e^2`` within delta,
+    ``2 delta |e| - delta^2`` beyond, so that both agree where the error is small), importance-weighted with
+    prioritised replay, and the masked errors."""
     mask = batch.mask.expand_as(values)
     td_error = (values - targets) * mask
-    squared = td_error**2 if batch.weights is None else batch.weights * td_error**2
-    return squared.sum() / mask.sum(), td_error
+    if huber_delta is None:
+        losses = td_error**2
+    else:
+        size = td_error.abs()
+        losses = th.where(size <= huber_delta, td_error**2, 2.0 * huber_delta * size - huber_delta**2)
+    losses = losses if batch.weights is None else batch.weights * losses
+    return losses.sum() / mask.sum(), td_error
 
 
 def td_loss(
@@ -169,10 +180,10 @@ def td_loss(
             agent_rewards = training_rewards(batch, rule.transforms, c, per_agent=True)
             agent_targets = td_lambda_targets(agent_rewards, batch.terminated, batch.mask, next_q, c["gamma"], c["td_lambda"])
     q_tot = networks.mixer(q_taken, obs["state"][:, :-1])
-    loss, td_error = masked_squared_error(batch, q_tot, targets)
+    loss, td_error = masked_td_error(batch, q_tot, targets, rule.huber_delta)
     if rule.agent_td_coef > 0.0:
         # summed over the agents, as VDN's team error sums theirs (without a mixer the team loss is per agent too)
-        agent_loss, _ = masked_squared_error(batch, q_taken, agent_targets)
+        agent_loss, _ = masked_td_error(batch, q_taken, agent_targets, rule.huber_delta)
         loss = loss + rule.agent_td_coef * agent_loss * q_taken.shape[-1] / q_tot.shape[-1]
     return LossParts(loss, td_error, q_tot, targets)
 
