@@ -106,6 +106,9 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     for label in ("GAXNet", "Attention (no exchange)", "QMIX", "PS-PPO", "greedy chase", "random"):
         assert f"| {label} |" in table
     assert "| best evaluation | mean of last 5 evaluations |" in table
+    assert "| slots at 1e-7 | episodes to 26 | training s to 26 | seeds reaching 26 | episodes to final ±0.5 |" in table
+    header = (root / "results.csv").read_text().splitlines()[0].split(",")
+    assert {"episodes_to_target", "timesteps_to_target", "seconds_to_target", "reached", "seconds_to_settle"} <= set(header)
     seeds = (root / "seeds.csv").read_text().splitlines()
     assert seeds[0] == "learner,seed,return,collisions" and len(seeds) == 1 + 12
     for figure in ("learning_curves", "trajectories", "urllc_per_slot", "attention"):
@@ -118,6 +121,7 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     assert config["hyperparams"]["batch_size"] == 4 and config["seed"] == 1
     evaluations = np.load(run / "evaluations.npz")
     assert evaluations["iterations"].tolist() == [0, 10, 20] and evaluations["returns"].shape == (3, 4)
+    assert evaluations["timesteps"].tolist() == [0, 200, 400] and np.all(np.diff(evaluations["seconds"]) > 0)
     assert (run / "model.zip").exists() and (run / "monitor.csv").exists() and "--seeds" in (run / "command.txt").read_text()
     summary = json.loads((run / "summary.json").read_text())
     assert summary["wall_time_s"] > 0 and "sr_asymmetry_mse" in summary

@@ -43,15 +43,12 @@ def test_qmix_and_gaxnet_train_on_foraging():
     for policy in ("RNNPolicy", "GAXNetPolicy"):
         model = GAXNetQMIX(policy, FORAGING_ID, batch_size=2, buffer_size=10, seed=0, policy_kwargs={"share_parameters": True})
         model.learn(120)
-        assert model._n_updates > 0
+        assert model.n_updates > 0
 
 
-def test_the_cooperative_benchmark_runs_foraging_and_refuses_an_env_without_zoo_entries(tmp_path):
+def test_the_cooperative_benchmark_runs_foraging(tmp_path):
     from sb3_gaxnet.reproduce import cooperative
 
     argv = ["--smoke", "--env", FORAGING_ID, "--learners", "qmix", "--workers", "1", "--out", str(tmp_path)]
     cooperative.main(argv)
-    assert "| QMIX | 2 |" in (tmp_path / FORAGING_ID / "results.md").read_text()
-    spec = cooperative.CooperativeRunSpec("qmix", "UAVURLLCSingle-v0", 0, 10, 5, 1, 1, str(tmp_path))
-    with pytest.raises(KeyError, match=r"qmix\.yml has no entry for 'UAVURLLCSingle-v0'"):
-        spec.hyperparams()
+    assert "| QMIX | 2 |" in (tmp_path / FORAGING_ID / "paper" / "results.md").read_text()

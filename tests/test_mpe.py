@@ -11,6 +11,7 @@ from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.evaluation import RandomPolicy
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID, make_simple_spread, spread_pair_features
 from sb3_gaxnet.reproduce import cooperative
+from sb3_gaxnet.tasks import evaluate_returns
 
 mpe2 = pytest.importorskip("mpe2")
 
@@ -48,26 +49,19 @@ def test_simple_spread_reward_is_the_sum_over_agents():
 def test_gaxnet_trains_on_simple_spread():
     model = GAXNetQMIX(SIMPLE_SPREAD_ID, batch_size=4, buffer_size=20, seed=0, policy_kwargs={"share_parameters": True})
     model.learn(150)
-    assert model._n_updates > 0
-
-
-def test_vdn_is_qmix_with_the_sum_mixer():
-    spec = lambda learner: cooperative.CooperativeRunSpec(learner, SIMPLE_SPREAD_ID, 0, 10, 5, 1, 1, "out")  # noqa: E731
-    qmix, vdn = spec("qmix").hyperparams(), spec("vdn").hyperparams()
-    assert qmix.pop("mixer") == "qmix" and vdn.pop("mixer") == "vdn"
-    assert qmix == vdn
-    assert spec("gaxnet").hyperparams()["policy"] == "GAXNetPolicy" and spec("random").hyperparams() == {}
+    assert model.n_updates > 0
 
 
 def test_the_cooperative_benchmark_end_to_end(tmp_path, capsys):
     argv = ["--smoke", "--learners", "qmix", "random", "--workers", "1", "--out", str(tmp_path)]  # 2 seeds
     cooperative.main(argv)
-    root = tmp_path / SIMPLE_SPREAD_ID
+    root = tmp_path / SIMPLE_SPREAD_ID / "paper"
     run = root / "qmix" / "seed_0"
     summary = json.loads((run / "summary.json").read_text())
     with np.load(run / "evaluations.npz") as data:
-        assert data["steps"][0] == 0 and data["steps"][-1] == summary["identity"]["steps"]
+        assert data["timesteps"][0] == 0 and data["timesteps"][-1] == summary["identity"]["steps"] == 400
         assert data["returns"].shape[1] == summary["identity"]["eval_episodes"]
+        assert data["iterations"][-1] == 16 and data["seconds"][-1] > data["seconds"][0]  # 2 envs x 8 episodes of 25 steps
     assert np.load(run / "final.npz")["returns"].mean() == pytest.approx(summary["return_mean"])
     table = (root / "results.md").read_text()
     assert "| QMIX | 2 |" in table and "| random | 2 |" in table
@@ -78,10 +72,17 @@ def test_the_cooperative_benchmark_end_to_end(tmp_path, capsys):
     cooperative.main(argv)  # finished runs are kept
     assert "4 already done, 0 to do" in capsys.readouterr().out
     assert (run / "summary.json").stat().st_mtime_ns == stamp
+    cooperative.main([*argv, "--aggregate-only", "--target", "-1000"])
+    assert "| env steps to -1000 | training s to -1000 | seeds reaching -1000 |" in (root / "results.md").read_text()
+    with pytest.raises(SystemExit, match="ps_ppo cannot run on MPESimpleSpread-v4"):
+        cooperative.main([*argv, "--learners", "ps_ppo"])
+    with pytest.raises(SystemExit):  # MPE counts steps
+        cooperative.main([*argv, "--episodes", "20"])
+    assert "--episodes is the budget of tasks counted in episodes" in capsys.readouterr().err
 
 
 def test_evaluation_episodes_are_seeded():
-    first = cooperative.evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
-    again = cooperative.evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
+    first = evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
+    again = evaluate_returns(RandomPolicy(0, n_actions=5), SIMPLE_SPREAD_ID, 3, seed=7)
     np.testing.assert_array_equal(first, again)
     assert first.shape == (3,) and len(set(first.tolist())) == 3

@@ -236,3 +236,16 @@ def test_write_csv_round_trip(tmp_path):
     assert float(rows[1]["return"]) == 3.0 and rows[1]["return_low"] == ""
     assert math.isnan(float(rows[1]["collisions"])) and rows[2]["collisions"] == ""
     assert math.isnan(float(rows[2]["return_high"]))
+
+
+def test_an_interval_without_a_value_is_n_a_in_the_table_and_empty_in_the_csv(tmp_path):
+    """Time-to-target cells of runs recorded before the training seconds, or of seeds that never reached it."""
+    rows = [
+        {"name": "GAXNet", "seconds_to_target": (None, None, None)},
+        {"name": "QMIX", "seconds_to_target": (3.0, 2.0, 4.0)},
+    ]
+    columns = [("name", "learner", "{}"), ("seconds_to_target", "training s to 26", "{:.0f}")]
+    assert results_table(rows, columns).splitlines()[2:] == ["| GAXNet | n/a |", "| QMIX | 3 [2, 4] |"]
+    with write_csv(rows, tmp_path / "results.csv").open(newline="") as file:
+        first = next(csv.DictReader(file))
+    assert first["seconds_to_target"] == first["seconds_to_target_low"] == first["seconds_to_target_high"] == ""

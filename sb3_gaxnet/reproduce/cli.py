@@ -1,18 +1,23 @@
 """``python -m sb3_gaxnet.reproduce`` (``make reproduce``): every learner x seeds, then tables and figures.
 
-The budget counts training iterations of one episode each (the paper: 5 000). Each run
+The tasks are the UAV task's variants (``--variants``, default ``paper``) or any registered env ids
+(``--env``, the same option; :mod:`sb3_gaxnet.tasks`). Budgets count what the task counts: the UAV task
+``--episodes``, training iterations of one episode (the paper: 5 000), MPE and LBF ``--steps``, joint
+env steps; without a budget option a run gets its task's default. Each run
 (:mod:`sb3_gaxnet.reproduce.runs`) goes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``. A
 finished run with the same identity is not redone; a finished run with another identity is refused
 with the differences named (``--force`` reruns it); an unfinished one restarts from scratch. Runs
 execute in parallel worker processes, one torch thread each; the workers exit when the main
-process dies. Then ``results.md``, ``results.csv``, ``paper_comparison.md`` and ``figures/``
-(:mod:`sb3_gaxnet.reproduce.reports`) are written from exactly the runs asked for.
+process dies. Then ``results.md``, ``results.csv``, ``seeds.csv`` and ``figures/`` (with the UAV
+task, ``paper_comparison.md`` too; :mod:`sb3_gaxnet.reproduce.reports`) are written from exactly the
+runs asked for, with the time to ``--target`` (default: the task's threshold, 26 for the UAV task).
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import dataclasses
 import multiprocessing
 import os
 import sys
@@ -22,32 +27,58 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sb3_gaxnet.reproduce.runs import (
-    HPARAMS,
-    LEARNERS,
-    PPO_LEARNERS,
-    REFERENCES,
-    SMOKE_OVERRIDES,
-    VARIANTS,
-    RunSpec,
-    check_done,
-    run_one,
-    run_population,
-)
+from sb3_gaxnet.reproduce.learners import DERIVED, PPO_LEARNERS, TRAINED, check_learner, is_trained
+from sb3_gaxnet.reproduce.runs import HPARAMS, VARIANTS, RunSpec, check_done, env_id_of, run_one, run_population
+from sb3_gaxnet.tasks import TASKS, RunBudget, Task, get_task
 
 DEFAULT_OUT = "benchmark_runs"
 SMOKE_OUT = DEFAULT_OUT + "_smoke"
+#: What ``--smoke`` runs: 2 seeds, on the task's smoke budget.
+SMOKE_SEEDS = 2
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m sb3_gaxnet.reproduce", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--learners", nargs="+", default=list(LEARNERS), choices=LEARNERS)
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """A benchmark command: its name, and its defaults for ``--learners``, ``--variants`` and ``--out``."""
+
+    prog: str
+    description: str
+    learners: tuple[str, ...]
+    variants: tuple[str, ...]
+    out: str
+
+
+BENCHMARK = Command(
+    "python -m sb3_gaxnet.reproduce",
+    __doc__.split("\n\n")[0],
+    ("gaxnet", "attention", "qmix", "ps_ppo", "mappo", "greedy", "random"),
+    ("paper",),
+    DEFAULT_OUT,
+)
+
+
+def parse_args(argv: list[str] | None = None, command: Command = BENCHMARK) -> argparse.Namespace:
+    """The arguments of ``command``, checked: ``--smoke`` applied, the default ``--out`` set; exits with a
+    usage error naming the first count out of range or a budget option no task asked for counts in."""
+    parser = argparse.ArgumentParser(
+        prog=command.prog, description=command.description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    parser.add_argument(
+        "--learners",
+        nargs="+",
+        default=list(command.learners),
+        help=f"trained learners ({', '.join([*TRAINED, *DERIVED])}) or references of the tasks "
+        f"({', '.join(sorted({name for task in TASKS.values() for name in task.references}))})",
+    )
     parser.add_argument(
         "--variants",
+        "--env",
         nargs="+",
-        default=["paper"],
-        choices=list(VARIANTS),
-        help="task variants (paper: UAVURLLC-v0; the others are beyond the paper)",
+        default=list(command.variants),
+        choices=[*VARIANTS, *TASKS],
+        metavar="TASK",
+        help=f"UAV variants ({', '.join(VARIANTS)}; paper: UAVURLLC-v0, the others are beyond the paper) or registered "
+        f"env ids ({', '.join(TASKS)})",
     )
     parser.add_argument(
         "--hparams",
@@ -57,68 +88,94 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="paper: zoo_configs/<algo>.yml (Table I); fast: <algo>_fast.yml (tuned by hand on seed 0); "
         "tuned: <algo>_tuned.yml (the recommended configurations, tuned on seeds 0 to 2)",
     )
-    parser.add_argument("--episodes", type=int, default=5000, help="training iterations of one episode (paper: 5000)")
-    parser.add_argument("--eval-every", type=int, default=100, help="iterations between greedy evaluations")
+    parser.add_argument("--episodes", type=int, help="training iterations of one episode, for the UAV task (paper: 5000)")
+    parser.add_argument("--steps", type=int, help="training joint env steps, for MPE and LBF (default 200 000)")
+    parser.add_argument(
+        "--eval-every", type=int, help="episodes or steps between greedy evaluations (default: the task's, 100 or 10 000)"
+    )
+    parser.add_argument("--eval-episodes", type=int, help="episodes per evaluation during training (default: 20 or 32)")
+    parser.add_argument("--final-episodes", type=int, help="episodes of the final evaluation (default 100)")
+    parser.add_argument(
+        "--seeds", type=int, help=f"how many seeds: first-seed .. first-seed + n - 1 (5; {SMOKE_SEEDS} with --smoke)"
+    )
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (10 for the held-out seeds 10 to 14)")
+    parser.add_argument(
+        "--target", type=float, help="return threshold of the time-to-target columns (default: the task's, 26 for UAV)"
+    )
     parser.add_argument(
         "--population",
         action="store_true",
         help="train the seeds of each value learner as one sb3_gaxnet.Population (same results, one process each)",
     )
-    add_run_arguments(parser, DEFAULT_OUT, eval_episodes=20)
-    smoke = {"seeds": 2, "episodes": 20, "eval_every": 10, "eval_episodes": 4, "final_episodes": 4}
-    return finish_run_arguments(parser, parser.parse_args(argv), DEFAULT_OUT, smoke)
-
-
-def add_run_arguments(parser: argparse.ArgumentParser, default_out: str, eval_episodes: int) -> None:
-    """The arguments every benchmark command shares: seeds, evaluation sizes, workers, output, resuming."""
-    parser.add_argument("--seeds", type=int, default=5, help="how many seeds: first-seed .. first-seed + n - 1")
-    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (10 for the held-out seeds 10 to 14)")
-    parser.add_argument("--eval-episodes", type=int, default=eval_episodes, help="episodes per evaluation during training")
-    parser.add_argument("--final-episodes", type=int, default=100, help="episodes of the final evaluation")
     parser.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="parallel processes")
-    parser.add_argument("--out", help=f"output folder (default: {default_out}, or {default_out}_smoke with --smoke)")
+    parser.add_argument("--out", help=f"output folder ({command.out}, or {command.out}_smoke with --smoke)")
     parser.add_argument("--aggregate-only", action="store_true", help="only rebuild tables and figures")
     parser.add_argument("--force", action="store_true", help="rerun finished runs whose settings differ")
-    parser.add_argument("--smoke", action="store_true", help="a tiny budget to check the pipeline (2 seeds)")
-
-
-def finish_run_arguments(
-    parser: argparse.ArgumentParser, args: argparse.Namespace, default_out: str, smoke: dict[str, int]
-) -> argparse.Namespace:
-    """Apply ``--smoke`` (the budget ``smoke``, output ``<default_out>_smoke``) and the default ``--out``,
-    then exit with a usage error naming the first count out of range; returns ``args``."""
-    if args.smoke:
-        for name, value in smoke.items():
-            setattr(args, name, value)
-    args.out = args.out or (f"{default_out}_smoke" if args.smoke else default_out)
+    parser.add_argument(
+        "--smoke", action="store_true", help="a tiny budget to check the pipeline (options given explicitly still apply)"
+    )
+    args = parser.parse_args(argv)
+    if args.seeds is None:
+        args.seeds = SMOKE_SEEDS if args.smoke else 5
+    args.out = args.out or (f"{command.out}_smoke" if args.smoke else command.out)
     if args.first_seed < 0:
         parser.error(f"--first-seed must be >= 0, got {args.first_seed}")
-    for name in (*smoke, "workers"):
-        if getattr(args, name) < 1:
+    for name in ("seeds", "episodes", "steps", "eval_every", "eval_episodes", "final_episodes", "workers"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    units = {get_task(env_id_of(variant)).unit for variant in args.variants}
+    for unit in ("episodes", "steps"):
+        if getattr(args, unit) is not None and unit not in units:
+            parser.error(f"--{unit} is the budget of tasks counted in {unit}; none of {' '.join(args.variants)} is")
     return args
 
 
+def smoke_overrides(learner: str, task: Task) -> tuple[tuple[str, Any], ...]:
+    """``--smoke``'s hyperparameters of ``learner`` on ``task``: batches small enough for its smoke budget.
+
+    :raises ValueError: the learner cannot run on the task (:func:`~sb3_gaxnet.reproduce.learners.check_learner`)
+    """
+    check_learner(learner, task)
+    if not is_trained(learner):
+        return ()
+    return task.ppo.smoke_overrides if learner in PPO_LEARNERS else task.smoke_overrides
+
+
+def budget_of(args: argparse.Namespace, task: Task) -> RunBudget:
+    """The budget of ``task``'s runs: its smoke budget with ``--smoke``, else its default, with the options given."""
+    given = {"train": getattr(args, task.unit), "eval_every": args.eval_every, "eval_episodes": args.eval_episodes}
+    given["final_episodes"] = args.final_episodes
+    base = task.smoke if args.smoke else task.budget
+    return dataclasses.replace(base, **{name: value for name, value in given.items() if value is not None})
+
+
 def specs_of(args: argparse.Namespace) -> list[RunSpec]:
-    """The runs the arguments ask for."""
-    return [
-        RunSpec(
-            learner,
-            variant,
-            seed,
-            args.episodes,
-            args.eval_every,
-            args.eval_episodes,
-            args.final_episodes,
-            args.out,
-            hparams,
-            SMOKE_OVERRIDES.get(learner, ()) if args.smoke else (),
-        )
-        for variant in args.variants
-        for hparams in args.hparams
-        for seed in range(args.first_seed, args.first_seed + args.seeds)
-        for learner in args.learners
-    ]
+    """The runs the arguments ask for.
+
+    :raises ValueError: a learner cannot run on a task (:func:`~sb3_gaxnet.reproduce.learners.check_learner`)
+    """
+    specs = []
+    for variant in args.variants:
+        task = get_task(env_id_of(variant))
+        budget = budget_of(args, task)
+        specs += [
+            RunSpec(
+                learner,
+                variant,
+                seed,
+                budget.train,
+                budget.eval_every,
+                budget.eval_episodes,
+                budget.final_episodes,
+                args.out,
+                hparams,
+                smoke_overrides(learner, task) if args.smoke else (),
+            )
+            for hparams in args.hparams
+            for seed in range(args.first_seed, args.first_seed + args.seeds)
+            for learner in args.learners
+        ]
+    return specs
 
 
 def todo_of(specs: list[RunSpec], force: bool) -> list[RunSpec]:
@@ -138,11 +195,14 @@ def todo_of(specs: list[RunSpec], force: bool) -> list[RunSpec]:
     return todo
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None, command: Command = BENCHMARK) -> None:
     from sb3_gaxnet.reproduce.reports import aggregate
 
-    args = parse_args(argv)
-    specs = specs_of(args)
+    args = parse_args(argv, command)
+    try:
+        specs = specs_of(args)
+    except ValueError as error:
+        raise SystemExit(f"{command.prog}: error: {error}") from None
     if not args.aggregate_only:
         todo = todo_of(specs, args.force)
         print(
@@ -157,8 +217,9 @@ def main(argv: list[str] | None = None) -> None:
         for hparams in args.hparams:
             root = Path(args.out) / variant / hparams
             group = [spec for spec in specs if spec.variant == variant and spec.hparams == hparams]
-            print(f"\n## {variant} ({VARIANTS[variant]}), {hparams} hyperparameters\n")
-            print(aggregate(group, root))
+            env_id = env_id_of(variant)
+            print(f"\n## {variant}{f' ({env_id})' if env_id != variant else ''}, {hparams} hyperparameters\n")
+            print(aggregate(group, root, args.target))
             print(f"\nTables and figures in {root}")
 
 
@@ -167,7 +228,7 @@ def populations_of(todo: list[RunSpec]) -> list[list[RunSpec]]:
     together, every other run alone."""
     groups: dict[tuple, list[RunSpec]] = {}
     for spec in todo:
-        alone = spec.learner in (*REFERENCES, *PPO_LEARNERS)
+        alone = not is_trained(spec.learner) or spec.learner in PPO_LEARNERS
         key = (spec.seed,) if alone else ()
         groups.setdefault((spec.learner, spec.variant, spec.hparams, *key), []).append(spec)
     return list(groups.values())

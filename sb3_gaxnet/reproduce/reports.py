@@ -1,14 +1,24 @@
-"""Tables of ``python -m sb3_gaxnet.reproduce``: results per learner, and the paper's claims beside the measurements.
+"""Tables of the benchmark: results per learner, and for the UAV task the paper's claims beside the measurements.
 
 * :func:`aggregate` reads the summaries and evaluations of exactly the runs it is given and writes
-  ``results.md``, ``results.csv``, ``paper_comparison.md`` and the figures of one variant and setting;
+  ``results.md``, ``results.csv``, ``seeds.csv`` and the learning curves of one variant and setting, then
+  the task's own report (:attr:`sb3_gaxnet.tasks.Task.report`; the UAV task's is :func:`paper_report`);
 * :func:`results_table` (Markdown) and :func:`write_csv`, where a value may be a number or a
   ``(point, low, high)`` interval; :func:`format_interval` formats one interval.
+
+**Time to target.** From each run's greedy evaluations during training (``evaluations.npz``), the
+training it took until the mean evaluation return first reached the threshold (``--target``, default the
+task's :attr:`~sb3_gaxnet.tasks.Task.target`) and until it stayed within 0.5 of its final level
+(:func:`~sb3_gaxnet.reproduce.statistics.time_to_target`), as training episodes (``episodes_to_*``),
+joint env steps (``timesteps_to_*``) and training seconds without the evaluations (``seconds_to_*``);
+``reached`` counts the seeds that reached the threshold, and the IQM and its interval are over those.
+Runs recorded before the steps and seconds were leave those columns empty.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -17,48 +27,32 @@ from typing import Any
 
 import numpy as np
 
+from sb3_gaxnet.evaluation import EvaluationResult
 from sb3_gaxnet.reproduce import figures
 from sb3_gaxnet.reproduce.figures import PathLike
-from sb3_gaxnet.reproduce.runs import LABELS, REFERENCES, RunSpec, env_kwargs
-from sb3_gaxnet.reproduce.statistics import bootstrap_ci
-from uav_urllc import UAVURLLCConfig
+from sb3_gaxnet.reproduce.learners import LABELS, is_trained, label_of
+from sb3_gaxnet.reproduce.runs import RunSpec
+from sb3_gaxnet.reproduce.statistics import bootstrap_ci, time_to_target
+from sb3_gaxnet.tasks import Task
 
-#: Summary key -> row key of the results tables.
-SUMMARY_COLUMNS = {
-    "return_mean": "return",
-    "collisions_per_episode": "collisions",
-    "time_in_range_frac": "in_range",
-    "agent_arrival_slot": "arrival",
-    "agent_arrival_slot_last": "last_arrival",
-    "agent_slots_out_after_arrival": "out_after_arrival",
-    "approach_detour_m": "detour_m",
-    "approach_detour_m_worst": "worst_detour_m",
-    "latency_mean_capped_us": "latency_us",
-    "latency_mean_capped_us_after_arrival": "latency_after_arrival_us",
-    "reliability_ok_frac": "reliability",
-    "sr_asymmetry_mse": "sr_asymmetry_mse",
-    "attention_asymmetry_mse": "attention_asymmetry_mse",
-    "wall_time_s": "wall_time_s",
-}
-#: Columns of ``results.md``: (row key, header, format).
+#: Columns of ``results.md`` before the task's measures: (row key, header, format).
 TABLE_COLUMNS = [
     ("learner", "learner", "{}"),
     ("seeds", "seeds", "{}"),
     ("return", "final return", "{:.1f}"),
     ("best_eval", "best evaluation", "{:.1f}"),
     ("last5_eval", "mean of last 5 evaluations", "{:.1f}"),
-    ("collisions", "collisions / episode", "{:.2f}"),
-    ("in_range", "slots in range", "{:.2f}"),
-    ("arrival", "UAV arrival slot", "{:.1f}"),
-    ("last_arrival", "last UAV's arrival slot", "{:.1f}"),
-    ("out_after_arrival", "slots out of range after arrival / UAV", "{:.2f}"),
-    ("detour_m", "approach detour / UAV [m]", "{:.0f}"),
-    ("worst_detour_m", "worst UAV's detour [m]", "{:.0f}"),
-    ("latency_us", "mean latency [us]", "{:.0f}"),
-    ("latency_after_arrival_us", "latency after arrival [us]", "{:.1f}"),
-    ("reliability", "slots at 1e-7", "{:.2f}"),
-    ("wall_time_s", "wall time [s]", "{:.0f}"),
 ]
+WALL_TIME_COLUMN = ("wall_time_s", "wall time [s]", "{:.0f}")
+#: How far from its final level a learning curve may be once it has settled, in return units.
+SETTLE_TOLERANCE = 0.5
+#: The training axes of ``evaluations.npz``: name in the tables -> array.
+AXES = {"episodes": "iterations", "timesteps": "timesteps", "seconds": "seconds"}
+#: A task's unit -> its axis of :data:`AXES`, the axis's name in the headers, the x label of the learning curves.
+UNIT_AXES = {
+    "episodes": ("episodes", "episodes", "training iteration (episodes)"),
+    "steps": ("timesteps", "env steps", "joint env steps"),
+}
 
 
 def _is_interval(value: Any) -> bool:
@@ -76,7 +70,7 @@ def _cell(value: Any, fmt: str) -> str:
         return "n/a"
     if _is_interval(value):
         point, low, high = value
-        if math.isnan(float(point)):
+        if point is None or math.isnan(float(point)):
             return "n/a"
         return f"{_format_number(point, fmt)} [{_format_number(low, fmt)}, {_format_number(high, fmt)}]"
     return _format_number(value, fmt)
@@ -86,7 +80,7 @@ def results_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[str
     """A Markdown table with one row per learner.
 
     A value may be a string, a number (formatted with the column's format) or a ``(point, low, high)``
-    tuple, rendered as ``point [low, high]``; NaN, ``None`` and a key missing from a row render as ``n/a``.
+    tuple, rendered as ``point [low, high]``; NaN, ``None`` (a point too) and a key missing from a row render as ``n/a``.
 
     :param rows: one mapping per learner
     :param columns: ``(key, header, format)``, e.g. ``("return", "final return", "{:.1f}")``
@@ -111,7 +105,7 @@ def results_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[str
 def write_csv(rows: Sequence[Mapping[str, Any]], path: PathLike) -> Path:
     """Write the rows of :func:`results_table` as CSV, one column per key in order of first
     appearance; a ``(point, low, high)`` value fills the columns ``key``, ``key_low`` and ``key_high``.
-    Missing values are empty; floats are written in full precision (``repr``).
+    Missing and None values are empty; floats are written in full precision (``repr``).
 
     :param rows: one mapping per learner
     :param path: CSV file to write
@@ -144,70 +138,109 @@ def format_interval(interval: tuple[float, float, float], fmt: str = "{:.1f}") -
     return _cell(interval, fmt)
 
 
-def aggregate(specs: Sequence[RunSpec], root: Path) -> str:
-    """Write ``results.md``, ``results.csv``, ``paper_comparison.md`` and ``figures/`` under ``root``
-    from the finished runs ``specs`` (one variant and setting; every learner and seed asked for).
+def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None) -> str:
+    """Write ``results.md``, ``results.csv``, ``seeds.csv`` and ``figures/`` under ``root`` from the finished
+    runs ``specs`` (one variant and setting; every learner and seed asked for), and the task's own report.
 
-    :return: the Markdown table (with the paper comparison when GAXNet and QMIX are there)
+    :param target: the return threshold of the time-to-target columns (default: the task's; none if it has none)
+    :return: the Markdown table (with what the task's report adds, e.g. the UAV task's paper comparison)
     """
     variants = {spec.variant for spec in specs}
     if len(variants) != 1:
         raise ValueError(f"aggregate one variant at a time, got {sorted(variants)}")
-    config = UAVURLLCConfig(**env_kwargs(variants.pop()))
+    task = specs[0].task
+    config = task.make_config({})
+    target = task.target if target is None else target
+    axis, _, xlabel = UNIT_AXES[task.unit]
     root.mkdir(parents=True, exist_ok=True)
     rows, seeds, curves, finals, references = [], [], {}, {}, {}
     for learner in dict.fromkeys(spec.learner for spec in specs):
         runs = [spec.path for spec in specs if spec.learner == learner and (spec.path / "summary.json").exists()]
         if not runs:
             continue
-        results = [_final(run, config) for run in runs]
+        results = [_final(run, config, task.result_type) for run in runs]
         summaries = [_summary(run, result) for run, result in zip(runs, results)]
-        label = LABELS[learner]
-        row: dict[str, Any] = {"learner": label, "seeds": len(summaries)}
-        for key, name in SUMMARY_COLUMNS.items():
-            row[name] = bootstrap_ci([summary.get(key, float("nan")) for summary in summaries])
+        name = label_of(learner, task)
+        row: dict[str, Any] = {"learner": name, "seeds": len(summaries)}
+        measures = [("return_mean", "return"), *((metric.summary_key, metric.key) for metric in task.metrics)]
+        for key, column in (*measures, ("wall_time_s", "wall_time_s")):
+            row[column] = bootstrap_ci([summary.get(key, float("nan")) for summary in summaries])
         evaluations = [_evaluations(run) for run in runs]
         # the best and the mean of the last 5 greedy evaluations during training (NaN without evaluations)
-        means = [np.full(1, np.nan) if curve is None else curve[1] for curve in evaluations]
+        means = [np.full(1, np.nan) if curve is None else curve["returns"] for curve in evaluations]
         row["best_eval"] = bootstrap_ci([curve.max() for curve in means])
         row["last5_eval"] = bootstrap_ci([curve[-5:].mean() for curve in means])
+        row.update(_times_to_target([curve for curve in evaluations if curve is not None], target))
         rows.append(row)
+        seed_metrics = task.seed_metrics.items()
         seeds.extend(
-            {
-                "learner": label,
-                "seed": summary["seed"],
-                "return": summary["return_mean"],
-                "collisions": summary["collisions_per_episode"],
-            }
-            for summary in summaries
+            {"learner": name, "seed": s["seed"], "return": s["return_mean"], **{c: s[key] for c, key in seed_metrics}}
+            for s in summaries
         )
-        if learner in REFERENCES:
-            references[label] = row["return"][0]
-        loaded = [curve for curve in evaluations if curve is not None]
+        if not is_trained(learner):
+            references[name] = row["return"][0]
+        loaded = [curve for curve in evaluations if curve is not None and curve[axis] is not None]
         if loaded:
-            k = min(len(iterations) for iterations, _ in loaded)
-            curves[label] = (loaded[0][0][:k], np.array([returns[:k] for _, returns in loaded]))
-        finals[label] = results[0]
-    table = results_table(rows, TABLE_COLUMNS)
+            k = min(len(curve["returns"]) for curve in loaded)
+            curves[name] = (loaded[0][axis][:k], np.array([curve["returns"][:k] for curve in loaded]))
+        finals[name] = results[0]
+    table = results_table(rows, _columns(task, target))
     (root / "results.md").write_text(table + "\n")
     write_csv(rows, root / "results.csv")
     write_csv(seeds, root / "seeds.csv")
-    _draw(root / "figures", curves, references, finals)
-    comparison = paper_comparison({row["learner"]: row for row in rows}, curves)
-    if comparison:
-        (root / "paper_comparison.md").write_text(comparison + "\n")
-        table += "\n\n" + comparison
+    if curves:
+        figures.plot_learning_curves(curves, references, root / "figures" / "learning_curves.png", xlabel=xlabel)
+    if task.report is not None:
+        module, _, function = task.report.partition(":")
+        extra = getattr(importlib.import_module(module), function)(root, rows, curves, finals, references)
+        table += f"\n\n{extra}" if extra else ""
     return table
 
 
-def _final(run: Path, config: UAVURLLCConfig):
-    """A run's final evaluation (an :class:`~sb3_gaxnet.evaluation.EvaluationResult`), None without ``final.npz``."""
-    from sb3_gaxnet.evaluation import EvaluationResult
+def _columns(task: Task, target: float | None) -> list[tuple[str, str, str]]:
+    """The columns of a task's ``results.md``: returns, its measures, the time to ``target`` (unless None) and
+    to settle in its unit and in seconds, the wall time."""
+    axis, unit, _ = UNIT_AXES[task.unit]
+    final = f"final ±{SETTLE_TOLERANCE:g}"
+    times = [(f"{axis}_to_settle", f"{unit} to {final}", "{:.0f}"), ("seconds_to_settle", f"training s to {final}", "{:.0f}")]
+    if target is not None:
+        times = [
+            (f"{axis}_to_target", f"{unit} to {target:g}", "{:.0f}"),
+            ("seconds_to_target", f"training s to {target:g}", "{:.0f}"),
+            ("reached", f"seeds reaching {target:g}", "{}"),
+            *times,
+        ]
+    measures = [(metric.key, metric.header, metric.fmt) for metric in task.metrics if metric.header is not None]
+    return [*TABLE_COLUMNS, *measures, *times, WALL_TIME_COLUMN]
 
+
+def _times_to_target(evaluations: list[dict[str, np.ndarray | None]], target: float | None) -> dict[str, Any]:
+    """The time-to-target entries of a learner's row from its runs' evaluations: for each axis of :data:`AXES`,
+    the IQM [95 % CI] over the seeds with a value (an empty interval where none has one) of the time to
+    ``target`` (unless None) and to settle, and ``reached``, how many seeds reached ``target`` (None without
+    evaluations)."""
+    times = [
+        time_to_target(curve["returns"], {axis: curve[axis] for axis in AXES}, target, SETTLE_TOLERANCE)
+        for curve in evaluations
+    ]
+    row: dict[str, Any] = {}
+    if target is not None:
+        row["reached"] = sum(not math.isnan(seed["episodes_to_target"]) for seed in times) if times else None
+    for name in ("target", "settle") if target is not None else ("settle",):
+        for axis in AXES:
+            values = [seed[f"{axis}_to_{name}"] for seed in times]
+            finite = any(not math.isnan(value) for value in values)
+            row[f"{axis}_to_{name}"] = bootstrap_ci(values) if finite else (None, None, None)
+    return row
+
+
+def _final(run: Path, config: Any, result_type: type = EvaluationResult):
+    """A run's final evaluation, a ``result_type`` (its task's :attr:`~sb3_gaxnet.tasks.Task.result_type`; default
+    the UAV task's), None without ``final.npz``."""
     if not (run / "final.npz").exists():
         return None
     with np.load(run / "final.npz") as data:
-        return EvaluationResult(config=config, **{key: data[key] for key in data.files})
+        return result_type(config=config, **{key: data[key] for key in data.files})
 
 
 def _summary(run: Path, result) -> dict[str, Any]:
@@ -217,24 +250,33 @@ def _summary(run: Path, result) -> dict[str, Any]:
     return stored if result is None else {**result.summary(), **stored}
 
 
-def _evaluations(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """A run's training evaluations: their iterations and mean returns, None without ``evaluations.npz``."""
+def _evaluations(run: Path) -> dict[str, np.ndarray | None] | None:
+    """A run's training evaluations: the training axes of :data:`AXES` at each (None where the file lacks
+    one) and ``returns``, the mean return of each; None without ``evaluations.npz``."""
     if not (run / "evaluations.npz").exists():
         return None
     with np.load(run / "evaluations.npz") as data:
-        return data["iterations"], data["returns"].mean(axis=1)
+        curve = {name: data[key] if key in data.files else None for name, key in AXES.items()}
+        return {**curve, "returns": data["returns"].mean(axis=1)}
 
 
-def _draw(folder: Path, curves, references, finals) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    if curves:
-        figures.plot_learning_curves(curves, references, folder / "learning_curves.png")
+def paper_report(root: Path, rows: Sequence[Mapping[str, Any]], curves, finals, references) -> str:
+    """The UAV task's report (its :attr:`~sb3_gaxnet.tasks.Task.report`): the figures of the first seed's final
+    evaluations (trajectories, URLLC per slot, attention graphs) and ``paper_comparison.md``.
+
+    :return: the paper comparison (empty without GAXNet and QMIX)
+    """
+    folder = root / "figures"
     if finals:
         figures.plot_trajectories(finals, folder / "trajectories.png")
         figures.plot_urllc_per_slot(finals, folder / "urllc_per_slot.png")
-    trained = {label: result for label, result in finals.items() if label not in references}
+    trained = {name: result for name, result in finals.items() if name not in references}
     if any(result.attention is not None for result in trained.values()):
         figures.plot_attention(trained, folder / "attention.png")
+    comparison = paper_comparison({row["learner"]: row for row in rows}, curves)
+    if comparison:
+        (root / "paper_comparison.md").write_text(comparison + "\n")
+    return comparison
 
 
 def paper_comparison(rows: Mapping[str, Mapping[str, Any]], curves: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> str:

@@ -1,14 +1,13 @@
-"""The runs of ``python -m sb3_gaxnet.reproduce``: one learner x variant x seed, trained and evaluated.
+"""The runs of the benchmark: one learner x task x seed, trained and evaluated, on any task of :mod:`sb3_gaxnet.tasks`.
 
-Learners: GAXNet (``GAXNetPolicy``), attention without exchange (``AttentionPolicy``), QMIX
-(``RNNPolicy``), parameter-sharing PPO (SuperSuit + SB3 PPO) and its MAPPO-style variant with a
-state critic (:class:`sb3_gaxnet.ps_ppo.MAPPO`); references: the greedy chase and uniformly random
-play. Hyperparameters come from the packaged Zoo files (``zoo_configs/``, keyed by env id).
-
-A run writes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``: ``config.json`` (its
-:meth:`RunSpec.identity` and the hyperparameters), ``command.txt``, ``monitor.csv``,
-``evaluations.npz`` (greedy evaluations during training), ``model.zip`` (checkpointed at every
-evaluation, atomically), ``final.npz`` and ``summary.json`` (the final evaluation, with the identity).
+The learners are those of :mod:`sb3_gaxnet.reproduce.learners`; hyperparameters come from the packaged
+Zoo files (``zoo_configs/``, keyed by env id). A run writes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``:
+``config.json`` (its :meth:`RunSpec.identity` and the hyperparameters), ``command.txt``, ``monitor.csv``,
+``evaluations.npz``, ``model.zip`` (checkpointed at every evaluation, atomically), ``final.npz`` and
+``summary.json`` (the final evaluation, with the identity). ``evaluations.npz`` holds, for each greedy
+evaluation during training, ``iterations`` (training episodes completed), ``timesteps`` (joint env steps),
+``seconds`` (training seconds so far, the evaluations' time left out) and ``returns`` (one row of episode
+returns per evaluation); files written before ``timesteps`` and ``seconds`` were recorded lack them.
 
 **Provenance.** A run is identified by everything that determines it (:meth:`RunSpec.identity`:
 learner, variant, seed, budget, evaluation settings, the resolved hyperparameters, the env's
@@ -18,55 +17,39 @@ the one asked for; :func:`check_done` says what differs otherwise.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import shlex
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from sb3_gaxnet.common.save_util import atomic_save
-from uav_urllc import GreedyChasePolicy, UAVURLLCConfig, UAVURLLCVecEnv
+from sb3_gaxnet.reproduce.learners import (
+    DERIVED,
+    PPO_LEARNERS,
+    TRAINED,
+    build_learner,
+    build_population,
+    check_learner,
+    entries_per_copy,
+    is_trained,
+    value_actor,
+)
+from sb3_gaxnet.tasks import Task, get_task
+from sb3_gaxnet.zoo import load_hyperparams
 
-#: Task variants and their env ids (registered by ``uav_urllc``).
+#: The UAV task's variants and their env ids; a run's variant is one of them or any registered env id.
 VARIANTS = {
     "paper": "UAVURLLC-v0",
     "random_init": "UAVURLLCRandomInit-v0",
     "uav6": "UAVURLLC6-v0",
     "uav8": "UAVURLLC8-v0",
-}
-#: Learners: (Zoo file, policy override); the PPO learners and the references are handled apart.
-TRAINED = {
-    "gaxnet": ("gaxnet_qmix", "GAXNetPolicy"),
-    "attention": ("gaxnet_qmix", "AttentionPolicy"),
-    "qmix": ("qmix", "RNNPolicy"),
-    "ps_ppo": ("ppo", None),
-    "mappo": ("mappo", None),
-}
-#: Learners trained by SB3's PPO on the per-agent VecEnv of :func:`sb3_gaxnet.ps_ppo.make_ps_ppo_env`.
-PPO_LEARNERS = ("ps_ppo", "mappo")
-REFERENCES = ("greedy", "random")
-LEARNERS = (*TRAINED, *REFERENCES)
-LABELS = {
-    "gaxnet": "GAXNet",
-    "attention": "Attention (no exchange)",
-    "qmix": "QMIX",
-    "ps_ppo": "PS-PPO",
-    "mappo": "MAPPO-style PPO",
-    "greedy": "greedy chase",
-    "random": "random",
-}
-#: ``--smoke``: batches small enough to train within a 20-episode budget.
-SMOKE_OVERRIDES = {
-    "gaxnet": (("batch_size", 4), ("buffer_size", 50)),
-    "attention": (("batch_size", 4), ("buffer_size", 50)),
-    "qmix": (("batch_size", 4), ("buffer_size", 50)),
-    "ps_ppo": (("n_steps", 20), ("batch_size", 64)),
-    "mappo": (("n_steps", 20), ("batch_size", 64)),
 }
 #: ``--hparams`` -> suffix of the Zoo file: ``paper`` (Table I), ``fast`` (tuned by hand on seed 0),
 #: ``tuned`` (the recommended configurations, tuned by ``python -m sb3_gaxnet.tune`` on seeds 0 to 2).
@@ -77,45 +60,68 @@ FINAL_SEED = 20_000
 
 @dataclasses.dataclass(frozen=True)
 class RunSpec:
-    """One run of the benchmark."""
+    """One run of the benchmark.
+
+    :param learner: a trained learner (:data:`~sb3_gaxnet.reproduce.learners.TRAINED`,
+        :data:`~sb3_gaxnet.reproduce.learners.DERIVED`) or a reference of the task
+    :param variant: the task: a name of :data:`VARIANTS` or a registered env id (:mod:`sb3_gaxnet.tasks`)
+    :param seed: the training seed
+    :param budget: training episodes or joint env steps, as the task counts (:attr:`~sb3_gaxnet.tasks.Task.unit`)
+    :param eval_every: training episodes or joint env steps between greedy evaluations
+    :param eval_episodes: episodes of each greedy evaluation during training
+    :param final_episodes: episodes of the final evaluation
+    :param out: the output folder
+    :param hparams: which Zoo files: see :data:`HPARAMS`
+    :param overrides: hyperparameters replacing the Zoo file's (``--smoke``)
+    :raises ValueError: the learner cannot run on the task (:func:`~sb3_gaxnet.reproduce.learners.check_learner`)
+    """
 
     learner: str
     variant: str
     seed: int
-    episodes: int
+    budget: int
     eval_every: int
     eval_episodes: int
     final_episodes: int
     out: str
-    hparams: str = "paper"  # which Zoo files: see HPARAMS
-    overrides: tuple[tuple[str, Any], ...] = ()  # hyperparameters replacing the Zoo file's (``--smoke``)
+    hparams: str = "paper"
+    overrides: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        check_learner(self.learner, self.task)
 
     @property
     def env_id(self) -> str:
-        return VARIANTS[self.variant]
+        return env_id_of(self.variant)
+
+    @property
+    def task(self) -> Task:
+        return get_task(self.env_id)
 
     @property
     def path(self) -> Path:
         return Path(self.out) / self.variant / self.hparams / self.learner / f"seed_{self.seed}"
 
     def hyperparams(self) -> dict[str, Any]:
-        """The resolved hyperparameters of a trained learner: its Zoo file's, with the overrides ({} for a reference)."""
-        from sb3_gaxnet.zoo import load_hyperparams
+        """The resolved hyperparameters of a trained learner: its Zoo file's, with the overrides ({} for a reference).
 
-        if self.learner in REFERENCES:
+        :raises KeyError: the Zoo file has no entry for the env id (nor the task's fallback)
+        """
+        if not is_trained(self.learner):
             return {}
-        zoo_file, policy = TRAINED[self.learner]
-        zoo_file += HPARAMS[self.hparams]
-        params = {**load_hyperparams(zoo_file, self.env_id), **dict(self.overrides)}
+        trained, fixed = DERIVED.get(self.learner, (self.learner, ()))
+        zoo_file, policy = TRAINED[trained]
+        zoo_params = load_hyperparams(zoo_file + HPARAMS[self.hparams], self.env_id, fallback=self.task.zoo_fallback)
+        params = {**zoo_params, **dict(fixed), **dict(self.overrides)}
         params.pop("n_timesteps", None)
         if policy is not None:
             params["policy"] = policy
         return params
 
-    def config(self) -> UAVURLLCConfig:
-        """The task of the run: the variant's, with the env options of its hyperparameters (``env_kwargs``)."""
-        options = self.hyperparams().get("env_kwargs") or {}
-        return UAVURLLCConfig(**{**env_kwargs(self.variant), **options})
+    def config(self) -> Any:
+        """The task of the run (:meth:`~sb3_gaxnet.tasks.Task.make_config`), with the env options of its
+        hyperparameters (``env_kwargs``)."""
+        return self.task.make_config(self.hyperparams().get("env_kwargs") or {})
 
     def identity(self) -> dict[str, Any]:
         """Everything that determines the run's result, as JSON values (the output folder is not part of it).
@@ -132,9 +138,9 @@ class RunSpec:
             "env_kwargs": env_kwargs(self.variant),
             "version": sb3_gaxnet.__version__,
         }
-        if self.learner not in REFERENCES:
+        if is_trained(self.learner):
             identity.update(
-                episodes=self.episodes,
+                {self.task.unit: self.budget},
                 eval_every=self.eval_every,
                 eval_episodes=self.eval_episodes,
                 hparams=self.hparams,
@@ -143,11 +149,16 @@ class RunSpec:
         return json.loads(json.dumps(identity, default=str))  # tuples as lists, as read back from JSON
 
 
+def env_id_of(variant: str) -> str:
+    """The env id of a variant: its entry of :data:`VARIANTS`, else the variant itself."""
+    return VARIANTS.get(variant, variant)
+
+
 def env_kwargs(variant: str) -> dict[str, Any]:
     """The config overrides of a variant's env id."""
     import gymnasium as gym
 
-    return dict(gym.spec(VARIANTS[variant]).kwargs)
+    return dict(gym.spec(env_id_of(variant)).kwargs)
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -156,8 +167,7 @@ def write_json(path: Path, data: Any) -> None:
 
 
 def check_done(spec: RunSpec) -> bool:
-    """Whether ``spec`` has finished: its ``summary.json`` exists and holds the same identity (any spec
-    with a ``path`` and an ``identity()``, e.g. :class:`~sb3_gaxnet.reproduce.cooperative.CooperativeRunSpec`).
+    """Whether ``spec`` has finished: its ``summary.json`` exists and holds the same identity.
 
     :raises ValueError: a finished run at the same path has another identity (the message names the differences)
     """
@@ -195,7 +205,7 @@ def _save_result(path: Path, result, extra: dict[str, Any]) -> dict[str, Any]:
 def _command(spec: RunSpec) -> str:
     """The command that (re)runs ``spec`` alone (with the other seeds below it)."""
     arguments = ["--learners", spec.learner, "--variants", spec.variant, "--hparams", spec.hparams]
-    arguments += ["--first-seed", str(spec.seed), "--seeds", "1", "--episodes", str(spec.episodes)]
+    arguments += ["--first-seed", str(spec.seed), "--seeds", "1", f"--{spec.task.unit}", str(spec.budget)]
     arguments += ["--eval-every", str(spec.eval_every)]
     arguments += ["--eval-episodes", str(spec.eval_episodes), "--final-episodes", str(spec.final_episodes)]
     arguments += ["--out", spec.out]
@@ -217,21 +227,21 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     """Train (unless a reference) and evaluate one learner x seed from scratch; returns its summary."""
     import torch
 
-    from sb3_gaxnet.evaluation import RandomPolicy, evaluate
-
     torch.set_num_threads(1)
     start = time.time()
     identity = _start_run(spec)
-    config = spec.config()
-    if spec.learner in REFERENCES:
-        policy = GreedyChasePolicy(config) if spec.learner == "greedy" else RandomPolicy(spec.seed)
-        result = evaluate(policy, spec.final_episodes, seed=FINAL_SEED, config=config)
+    task, config = spec.task, spec.config()
+    if is_trained(spec.learner):
+        params = spec.hyperparams()
+        model, actor = build_learner(spec.learner, params, spec.seed, config, str(spec.path / "monitor.csv"), spec.env_id)
+        entries = entries_per_copy(model, params)
+        model.learn(
+            task.joint_steps(spec.budget, config) * entries, callback=_EvaluationCallback(spec, config, actor, entries)
+        )
+        policy = actor(model)
     else:
-        model, actor = build_learner(spec.learner, spec.hyperparams(), spec.seed, config, str(spec.path / "monitor.csv"))
-        agents_per_entry = config.n_uavs if spec.learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
-        callback = _EvaluationCallback(spec, config, actor, agents_per_entry)
-        model.learn(spec.episodes * config.episode_length * agents_per_entry, callback=callback)
-        result = evaluate(actor(model), spec.final_episodes, seed=FINAL_SEED, config=config)
+        policy = task.references[spec.learner].make(config, spec.seed)
+    result = task.evaluate(policy, spec.final_episodes, FINAL_SEED, config)
     extra = {"wall_time_s": time.time() - start, "learner": spec.learner, "seed": spec.seed, "identity": identity}
     return _save_result(spec.path, result, extra)
 
@@ -239,128 +249,129 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
 def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     """The runs ``specs`` of one value learner that differ only in their seeds, trained as one
     :class:`~sb3_gaxnet.Population`; each run's files are those :func:`run_one` writes (replica k is the run
-    of its seed alone), with the population's wall time divided among them. Returns their summaries."""
+    of its seed alone), with the population's wall time and training seconds divided among them. Returns
+    their summaries."""
     import torch
 
-    from sb3_gaxnet.evaluation import evaluate
-
-    different = {(spec.learner, spec.variant, spec.hparams, spec.overrides, spec.episodes) for spec in specs}
-    if len(different) != 1 or specs[0].learner in (*REFERENCES, *PPO_LEARNERS):
+    different = {(spec.learner, spec.variant, spec.hparams, spec.overrides, spec.budget) for spec in specs}
+    if len(different) != 1 or not is_trained(specs[0].learner) or specs[0].learner in PPO_LEARNERS:
         raise ValueError(f"a population trains one value learner's runs that differ only in seed, got {sorted(different)}")
     torch.set_num_threads(1)
     start = time.time()
     identities = [_start_run(spec) for spec in specs]
-    config = specs[0].config()
+    task, config = specs[0].task, specs[0].config()
     monitor_files = {spec.seed: str(spec.path / "monitor.csv") for spec in specs}
-    population = build_population(specs[0].hyperparams(), list(monitor_files), config, monitor_files)
-    callbacks = [_EvaluationCallback(spec, config, value_actor, 1) for spec in specs]
-    population.learn(specs[0].episodes * config.episode_length, callback=callbacks)
+    population = build_population(specs[0].hyperparams(), list(monitor_files), config, monitor_files, specs[0].env_id)
+    clock = TrainingClock(share=len(specs))
+    callbacks = [_EvaluationCallback(spec, config, value_actor, 1, clock) for spec in specs]
+    population.learn(task.joint_steps(specs[0].budget, config), callback=callbacks)
     wall_time = (time.time() - start) / len(specs)
     summaries = []
     for spec, model, identity in zip(specs, population.models, identities):
-        result = evaluate(model, spec.final_episodes, seed=FINAL_SEED, config=config)
+        result = task.evaluate(model, spec.final_episodes, FINAL_SEED, config)
         extra = {"wall_time_s": wall_time, "population": len(specs), "learner": spec.learner, "seed": spec.seed}
         summaries.append(_save_result(spec.path, result, {**extra, "identity": identity}))
     return summaries
 
 
-class PeriodicEvaluation(BaseCallback):
-    """Calls ``evaluation(episodes)`` after every ``every`` completed training episodes and at the end of
-    the ``budget`` (in episodes), and once at the start if ``at_start``. An episode is counted when it
-    ends in a VecEnv entry, divided by ``agents_per_entry`` (PPO's VecEnv has one entry per agent)."""
+class TrainingClock:
+    """Training seconds: the wall time since the first :meth:`start`, less the time spent inside
+    :meth:`paused`, divided by ``share`` (the replicas of a population, which train at once and share one clock)."""
 
-    def __init__(self, every: int, budget: int, agents_per_entry: int, evaluation, at_start: bool = False) -> None:
+    def __init__(self, share: int = 1) -> None:
+        self.share = share
+        self._started: float | None = None
+        self._paused = 0.0
+
+    def start(self) -> None:
+        if self._started is None:
+            self._started = time.perf_counter()
+
+    @contextlib.contextmanager
+    def paused(self) -> Iterator[None]:
+        begin = time.perf_counter()
+        try:
+            yield
+        finally:
+            self._paused += time.perf_counter() - begin
+
+    @property
+    def seconds(self) -> float:
+        return (time.perf_counter() - self._started - self._paused) / self.share
+
+
+class PeriodicEvaluation(BaseCallback):
+    """Calls ``evaluation(progress)`` each time the training progress passes a multiple of ``every`` and
+    when it reaches ``budget``, and once at the start if ``at_start``; ``progress`` counts ``unit``:
+
+    * ``"episodes"``: training episodes completed (an episode counts when it ends in a VecEnv entry,
+      divided by ``agents_per_entry``: PPO's VecEnv has one entry per agent);
+    * ``"steps"``: joint env steps, SB3's ``num_timesteps`` divided by ``agents_per_entry``.
+
+    Whatever the unit, :attr:`episodes` and :attr:`steps` count both, and :attr:`clock` the training
+    seconds, without the time spent in evaluations (a population's callbacks may share one clock).
+    """
+
+    def __init__(
+        self,
+        every: int,
+        budget: int,
+        agents_per_entry: int,
+        evaluation: Callable[[int], None],
+        at_start: bool = False,
+        unit: str = "episodes",
+        clock: TrainingClock | None = None,
+    ) -> None:
         super().__init__()
         self.every, self.budget, self.agents_per_entry = every, budget, agents_per_entry
-        self.evaluation, self.at_start = evaluation, at_start
-        self.episodes, self.evaluated = 0, -1
+        self.evaluation, self.at_start, self.unit = evaluation, at_start, unit
+        self.clock = TrainingClock() if clock is None else clock
+        self.episodes, self.last, self.evaluated = 0, 0, -1
+
+    @property
+    def steps(self) -> int:
+        return self.num_timesteps // self.agents_per_entry
+
+    @property
+    def progress(self) -> int:
+        return self.episodes if self.unit == "episodes" else self.steps
 
     def _evaluate(self) -> None:
-        self.evaluated = self.episodes
-        self.evaluation(self.episodes)
+        self.evaluated = self.progress
+        with self.clock.paused():
+            self.evaluation(self.progress)
 
     def _on_training_start(self) -> None:
+        self.clock.start()
+        self.last = self.progress
         if self.at_start:
             self._evaluate()
 
     def _on_step(self) -> bool:
-        finished = int(np.sum(self.locals["dones"]))
-        if finished:
-            before = self.episodes // self.every
-            self.episodes += finished // self.agents_per_entry
-            due = self.episodes // self.every > before or self.episodes >= self.budget
-            if due and self.evaluated != self.episodes:
-                self._evaluate()
+        self.episodes += int(np.sum(self.locals["dones"])) // self.agents_per_entry
+        before, now = self.last, self.progress
+        self.last = now
+        if (now // self.every > before // self.every or now >= self.budget) and self.evaluated != now:
+            self._evaluate()
         return True
 
 
 class _EvaluationCallback(PeriodicEvaluation):
-    """Greedy evaluation (and an atomic checkpoint) at the start and every ``eval_every`` completed training iterations."""
+    """Greedy evaluation (and an atomic checkpoint) at the start, every ``eval_every`` and at the end of the budget."""
 
-    def __init__(self, spec: RunSpec, config: UAVURLLCConfig, actor, agents_per_entry: int) -> None:
-        super().__init__(spec.eval_every, spec.episodes, agents_per_entry, self._save_evaluation, at_start=True)
+    def __init__(self, spec: RunSpec, config: Any, actor, agents_per_entry: int, clock: TrainingClock | None = None) -> None:
+        every, budget, unit = spec.eval_every, spec.budget, spec.task.unit
+        super().__init__(every, budget, agents_per_entry, self._save_evaluation, at_start=True, unit=unit, clock=clock)
         self.spec, self.config, self.actor = spec, config, actor
-        self.iterations, self.curve = [], []
+        self.records: dict[str, list] = {"iterations": [], "timesteps": [], "seconds": [], "returns": []}
 
-    def _save_evaluation(self, episodes: int) -> None:
-        from sb3_gaxnet.evaluation import evaluate
-
-        result = evaluate(self.actor(self.model), self.spec.eval_episodes, seed=EVAL_SEED, config=self.config)
-        self.iterations.append(episodes)
-        self.curve.append(result.returns)
+    def _save_evaluation(self, progress: int) -> None:
+        seconds = self.clock.seconds
+        result = self.spec.task.evaluate(self.actor(self.model), self.spec.eval_episodes, EVAL_SEED, self.config)
+        for key, value in zip(self.records, (self.episodes, self.steps, seconds, result.returns)):
+            self.records[key].append(value)
         path = self.spec.path
-        np.savez(path / "evaluations.npz", iterations=np.array(self.iterations), returns=np.array(self.curve))
+        np.savez(path / "evaluations.npz", **{key: np.array(values) for key, values in self.records.items()})
         self.model.save(path / "model.zip")
-        write_json(path / "progress.json", {"iteration": episodes, "return": float(result.returns.mean())})
-
-
-def build_learner(learner: str, params: dict[str, Any], seed: int, config: UAVURLLCConfig, monitor_file: str | None = None):
-    """A trained learner's model on the task ``config`` with the Zoo-style hyperparameters ``params``
-    (their ``env_kwargs`` are expected in ``config``), and a function making its joint-env actor."""
-    from sb3_gaxnet.zoo import constructor_arguments
-
-    arguments, n_envs, _ = constructor_arguments(params)
-    if learner in PPO_LEARNERS:
-        from stable_baselines3 import PPO
-
-        from sb3_gaxnet.ps_ppo import MAPPO, SharedPolicyActor, make_ps_ppo_env
-
-        normalize = arguments.pop("normalize", False)
-        with_state = learner == "mappo"
-        env = make_ps_ppo_env(
-            n_envs, seed=seed, with_state=with_state, normalize=normalize, monitor_file=monitor_file, config=config
-        )
-        algorithm = MAPPO if with_state else PPO
-        return algorithm(arguments.pop("policy"), env, seed=seed, device="cpu", **arguments), SharedPolicyActor
-    from sb3_gaxnet import GAXNetQMIX
-
-    model = GAXNetQMIX(env=_uav_vec_env(n_envs, config, seed, monitor_file), seed=seed, device="cpu", **arguments)
-    return model, value_actor
-
-
-def value_actor(model):
-    """A value learner's joint-env actor: the model itself (its ``predict`` takes the joint observations)."""
-    return model
-
-
-def build_population(
-    params: dict[str, Any], seeds: list[int], config: UAVURLLCConfig, monitor_files: dict[int, str] | None = None
-):
-    """A value learner's :class:`~sb3_gaxnet.Population`, one replica per seed, each replica the model
-    :func:`build_learner` makes for its seed (``monitor_files``: a monitor file per seed)."""
-    from sb3_gaxnet import GAXNetQMIX, Population
-    from sb3_gaxnet.zoo import constructor_arguments
-
-    arguments, n_envs, _ = constructor_arguments(params)
-
-    def env_of(seed: int) -> VecEnv:
-        return _uav_vec_env(n_envs, config, seed, None if monitor_files is None else monitor_files[seed])
-
-    return Population(GAXNetQMIX, env_of, seeds=seeds, device="cpu", **arguments)
-
-
-def _uav_vec_env(n_envs: int, config: UAVURLLCConfig, seed: int, monitor_file: str | None) -> VecEnv:
-    """The value learners' training env: the batched task, seeded, with a monitor file."""
-    venv = UAVURLLCVecEnv(n_envs, config=config)
-    venv.seed(seed)
-    return VecMonitor(venv, filename=monitor_file)
+        progress_file = {"iteration": self.episodes, "timesteps": self.steps, "return": float(result.returns.mean())}
+        write_json(path / "progress.json", progress_file)

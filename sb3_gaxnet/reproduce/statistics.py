@@ -2,12 +2,14 @@
 
 * :func:`iqm`: the interquartile mean;
 * :func:`bootstrap_ci`: a point estimate with a percentile-bootstrap confidence interval that
-  resamples the seeds (``scipy.stats.bootstrap``).
+  resamples the seeds (``scipy.stats.bootstrap``);
+* :func:`first_reach`, :func:`settling_index` and :func:`time_to_target`: from one run's learning curve,
+  when it first reaches a threshold and when it settles within a tolerance of its final level.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 from scipy import stats
@@ -79,3 +81,55 @@ def bootstrap_ci(
         rng=np.random.default_rng(seed),
     )
     return point, float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def first_reach(curve: Sequence[float] | np.ndarray, threshold: float) -> int | None:
+    """The index of the first evaluation of a learning curve at or above ``threshold``.
+
+    :param curve: one run's mean greedy-evaluation return at each evaluation point, in order
+    :param threshold: the return to reach
+    :return: the index, None if the curve never reaches it
+    """
+    hits = np.flatnonzero(np.asarray(curve, dtype=np.float64) >= threshold)
+    return int(hits[0]) if hits.size else None
+
+
+def settling_index(curve: Sequence[float] | np.ndarray, tolerance: float = 0.5) -> int | None:
+    """The index of the first evaluation from which a learning curve stays within ``tolerance`` of its
+    final level (its last evaluation).
+
+    :param curve: one run's mean greedy-evaluation return at each evaluation point, in order
+    :param tolerance: how far from the final level the curve may be, in return units
+    :return: the index (the last one if the curve only settles there), None for an empty curve
+    """
+    curve = np.asarray(curve, dtype=np.float64)
+    if curve.size == 0:
+        return None
+    outside = np.flatnonzero(np.abs(curve - curve[-1]) > tolerance)
+    return int(outside[-1]) + 1 if outside.size else 0
+
+
+def time_to_target(
+    curve: Sequence[float] | np.ndarray,
+    axes: Mapping[str, Sequence[float] | np.ndarray | None],
+    threshold: float | None,
+    tolerance: float = 0.5,
+) -> dict[str, float]:
+    """How much training a run took to reach ``threshold`` and to settle at its final level, in every unit
+    of ``axes``.
+
+    :param curve: one run's mean greedy-evaluation return at each evaluation point (K values)
+    :param axes: unit name -> the training spent at each evaluation point (K values, e.g. ``episodes``,
+        ``timesteps``, ``seconds``), None where the run did not record it
+    :param threshold: the return to reach (None: no threshold)
+    :param tolerance: see :func:`settling_index`
+    :return: ``{unit}_to_target`` (at :func:`first_reach`) and ``{unit}_to_settle`` (at :func:`settling_index`)
+        for every unit; NaN where the curve never reaches the threshold, there is none, or the unit is None
+    """
+    reached = None if threshold is None else first_reach(curve, threshold)
+    settled = settling_index(curve, tolerance)
+    out = {}
+    for name, index in (("target", reached), ("settle", settled)):
+        for unit, values in axes.items():
+            out[f"{unit}_to_{name}"] = float("nan") if values is None or index is None else float(values[index])
+    return out

@@ -1,0 +1,250 @@
+"""The task registry and the one runner: the UAV task, MPE, LBF and a task registered here, through the same
+RunSpec, run_one and tables; and the time-to-target functions on synthetic curves."""
+
+import csv
+import dataclasses
+import importlib.util
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from coop_env import DistinctChoiceEnv
+
+from sb3_gaxnet import PettingZooJointEnv
+from sb3_gaxnet.lbf import FORAGING_ID
+from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
+from sb3_gaxnet.reproduce.cli import smoke_overrides
+from sb3_gaxnet.reproduce.reports import aggregate
+from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, TrainingClock, run_one
+from sb3_gaxnet.reproduce.statistics import first_reach, settling_index, time_to_target
+from sb3_gaxnet.tasks import TASKS, RunBudget, get_task, joint_env_task, register_task
+
+TOY_ID = "DistinctChoiceJoint-v0"
+
+
+def _smoke_spec(learner, variant, out, seed=0):
+    """The run ``--smoke`` makes of ``learner`` on ``variant`` (budgets in the task's unit)."""
+    task = get_task(RunSpec(learner, variant, seed, 1, 1, 1, 1, str(out)).env_id)
+    budget = task.smoke
+    overrides = smoke_overrides(learner, task)
+    return RunSpec(
+        learner,
+        variant,
+        seed,
+        budget.train,
+        budget.eval_every,
+        budget.eval_episodes,
+        budget.final_episodes,
+        str(out),
+        "paper",
+        overrides,
+    )
+
+
+def _csv_rows(path):
+    with path.open(newline="") as file:
+        return {row["learner"]: row for row in csv.DictReader(file)}
+
+
+# ------------------------------------------------------------------------------------------------------ the registry
+
+
+def test_the_registered_tasks():
+    assert {"UAVURLLC-v0", "UAVURLLCRandomInit-v0", "UAVURLLC6-v0", "UAVURLLC8-v0", SIMPLE_SPREAD_ID, FORAGING_ID} <= set(
+        TASKS
+    )
+    uav, spread, foraging = get_task("UAVURLLC-v0"), get_task(SIMPLE_SPREAD_ID), get_task(FORAGING_ID)
+    assert (uav.unit, uav.target, uav.budget.train, sorted(uav.references)) == ("episodes", 26.0, 5000, ["greedy", "random"])
+    assert uav.ppo is not None and uav.joint_steps(3, uav.make_config({})) == 60
+    assert get_task("UAVURLLC6-v0").make_config({"time_feature": True}).n_uavs == 6
+    assert (spread.unit, spread.target, spread.ppo, spread.budget.train) == ("steps", None, None, 200_000)
+    assert sorted(spread.references) == ["fixed_assignment", "random"] and sorted(foraging.references) == ["random"]
+    with pytest.raises(KeyError, match=r"no task is registered for 'UAVURLLCSingle-v0'; the registered ones are \["):
+        get_task("UAVURLLCSingle-v0")
+    with pytest.raises(ValueError, match="unit must be 'episodes' or 'steps', got 'slots'"):
+        dataclasses.replace(uav, unit="slots")
+    with pytest.raises(ValueError, match="MPESimpleSpread-v4 counts its budget in episodes, so it needs episode_length"):
+        dataclasses.replace(spread, unit="episodes")
+
+
+def test_an_extra_that_is_not_installed_fails_only_where_its_task_is_used(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mpe2", None)  # as if the mpe extra were not installed
+    spec = RunSpec("qmix", SIMPLE_SPREAD_ID, 0, 400, 200, 2, 2, "out")
+    assert spec.identity()["hyperparams"]["mixer"] == "qmix"  # planning the run needs no mpe2
+    with pytest.raises(ImportError, match="MPESimpleSpread-v4 needs mpe2: pip install"):
+        spec.task.make_env(1, spec.config(), 0, None)
+
+
+def test_a_learner_that_cannot_run_on_a_task_is_refused():
+    with pytest.raises(ValueError, match=r"mappo cannot run on MPESimpleSpread-v4: it trains SB3's PPO on a per-agent VecEnv"):
+        RunSpec("mappo", SIMPLE_SPREAD_ID, 0, 400, 200, 2, 2, "out")
+    with pytest.raises(
+        ValueError, match=r"unknown learner 'greedy' on LBF-Foraging-8x8-2p-2f-coop-v3: .* references \(random\)"
+    ):
+        RunSpec("greedy", FORAGING_ID, 0, 400, 200, 2, 2, "out")
+    with pytest.raises(KeyError, match="no task is registered for 'UAVURLLCSingle-v0'"):
+        RunSpec("qmix", "UAVURLLCSingle-v0", 0, 10, 5, 1, 1, "out")
+
+
+def test_vdn_is_qmix_with_the_sum_mixer_on_every_task():
+    for variant in ("paper", "uav6", SIMPLE_SPREAD_ID):
+        qmix, vdn = (RunSpec(learner, variant, 0, 10, 5, 1, 1, "out").hyperparams() for learner in ("qmix", "vdn"))
+        assert qmix.pop("mixer") == "qmix" and vdn.pop("mixer") == "vdn"
+        assert qmix == vdn
+
+
+def test_the_fixed_assignment_reference_is_the_committed_script():
+    """MPE's scripted reference plays as docs/results/simple_spread/references.py's, which scored -36.6."""
+    pytest.importorskip("mpe2")
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "simple_spread" / "references.py"
+    script = importlib.util.module_from_spec(importlib.util.spec_from_file_location("references", path))
+    script.__loader__.exec_module(script)
+    task = get_task(SIMPLE_SPREAD_ID)
+    policy = task.references["fixed_assignment"].make(task.make_config({}), 0)
+    returns = task.evaluate(policy, 10, FINAL_SEED, task.make_config({})).returns
+    np.testing.assert_array_equal(returns, task.evaluate(script.FixedAssignment(), 10, FINAL_SEED, {}).returns)
+    assert -45 < returns.mean() < -30
+
+
+# ------------------------------------------------------------------------------------------------ the one runner
+
+
+def test_the_uav_task_and_mpe_run_through_one_runner(tmp_path):
+    """VDN and the greedy chase on the UAV task, QMIX and the fixed assignment on MPE: one RunSpec, one run_one
+    and one aggregate (the UAV task's tables: tests/test_evaluation_benchmark.py); each task keeps its unit and
+    its measures."""
+    pytest.importorskip("mpe2")
+    uav = [_smoke_spec(learner, "paper", tmp_path) for learner in ("vdn", "greedy")]
+    spread = [_smoke_spec(learner, SIMPLE_SPREAD_ID, tmp_path) for learner in ("qmix", "fixed_assignment")]
+    summaries = [run_one(spec) for spec in (*uav, *spread)]
+    assert [summary["identity"] for summary in summaries] == [spec.identity() for spec in (*uav, *spread)]
+    assert "collisions_per_episode" in summaries[0]  # the UAV task's measures; MPE's are returns only
+    assert set(summaries[2]) == {"return_mean", "return_std", "wall_time_s", "learner", "seed", "identity"}
+    with np.load(uav[0].path / "evaluations.npz") as data:
+        assert data["iterations"].tolist() == [0, 10, 20] and data["timesteps"].tolist() == [0, 200, 400]
+        assert np.all(np.diff(data["seconds"]) > 0) and data["returns"].shape == (3, 4)
+    with np.load(spread[0].path / "evaluations.npz") as data:
+        assert data["timesteps"].tolist() == [0, 200, 400] and data["iterations"].tolist() == [
+            0,
+            8,
+            16,
+        ]  # 25-step episodes, 2 envs
+    assert uav[0].identity()["episodes"] == 20 and spread[0].identity()["steps"] == 400
+    assert "--variants MPESimpleSpread-v4" in (spread[0].path / "command.txt").read_text()
+    assert "--steps 400" in (spread[0].path / "command.txt").read_text()
+
+    table = aggregate(spread, tmp_path / SIMPLE_SPREAD_ID / "paper")
+    assert "| QMIX | 1 |" in table and "| agent i to landmark i | 1 |" in table
+    assert "collisions" not in table and "reaching" not in table  # returns only, and MPE has no threshold
+    assert "| env steps to final ±0.5 |" in table
+    assert not (tmp_path / SIMPLE_SPREAD_ID / "paper" / "figures" / "trajectories.png").exists()
+
+
+def test_foraging_runs_through_the_same_runner(tmp_path):
+    pytest.importorskip("lbforaging")
+    spec = _smoke_spec("qmix", FORAGING_ID, tmp_path)
+    assert dict(spec.overrides) == {"batch_size": 4, "buffer_size": 50, "n_envs": 2}
+    run_one(spec)
+    assert "| QMIX | 1 |" in aggregate([spec], tmp_path / FORAGING_ID / "paper")
+
+
+# ------------------------------------------------------------------------------------------- a task of one's own
+
+
+@pytest.fixture
+def toy_task():
+    """The recipe of docs/reproducing.rst (How to add a task), followed once: a Gymnasium id of a joint env,
+    and a task for it that borrows MPE's Zoo entries."""
+    gym.register(TOY_ID, entry_point=lambda **kwargs: PettingZooJointEnv(DistinctChoiceEnv(**kwargs)))
+    smoke = RunBudget(train=100, eval_every=50, eval_episodes=2, final_episodes=2)
+    task = register_task(joint_env_task(TOY_ID, target=4.0, zoo_fallback=SIMPLE_SPREAD_ID, smoke=smoke))
+    yield task
+    TASKS.pop(TOY_ID)
+    gym.registry.pop(TOY_ID)
+
+
+def test_a_task_registered_by_a_user_runs_through_the_same_runner(tmp_path, toy_task):
+    specs = [_smoke_spec(learner, TOY_ID, tmp_path, seed) for learner in ("qmix", "random") for seed in (0, 1)]
+    for spec in specs:
+        run_one(spec)
+    assert json.loads((specs[0].path / "summary.json").read_text())["identity"]["steps"] == 100
+    table = aggregate(specs, tmp_path / TOY_ID / "paper")
+    assert "| QMIX | 2 |" in table and "| random | 2 |" in table and "| env steps to 4 |" in table
+    rows = _csv_rows(tmp_path / TOY_ID / "paper" / "results.csv")
+    assert 5 < float(rows["random"]["return"]) < 15  # 5 steps of 3 agents, each at most 1 a step
+    assert rows["QMIX"]["reached"] in ("0", "1", "2") and rows["random"]["reached"] == ""
+
+    with np.load(specs[0].path / "evaluations.npz") as data:  # as runs recorded before the training seconds
+        np.savez(specs[0].path / "evaluations.npz", iterations=data["iterations"], returns=data["returns"])
+    with np.load(specs[1].path / "evaluations.npz") as data:
+        np.savez(specs[1].path / "evaluations.npz", iterations=data["iterations"], returns=data["returns"])
+    assert "| env steps to 0 |" in aggregate(specs, tmp_path / TOY_ID / "paper", target=0.0)  # reached at the start
+    row = _csv_rows(tmp_path / TOY_ID / "paper" / "results.csv")["QMIX"]
+    assert row["episodes_to_target"] == "0.0" and row["reached"] == "2"
+    assert row["seconds_to_target"] == row["timesteps_to_target"] == row["seconds_to_settle"] == ""
+    with pytest.raises(ValueError, match=f"ps_ppo cannot run on {TOY_ID}"):
+        RunSpec("ps_ppo", TOY_ID, 0, 100, 50, 2, 2, str(tmp_path))
+    register_task(joint_env_task(TOY_ID))  # no Zoo entries of its own and no fallback
+    with pytest.raises(KeyError, match=f"qmix.yml has no entry for '{TOY_ID}'"):
+        RunSpec("qmix", TOY_ID, 0, 100, 50, 2, 2, str(tmp_path)).hyperparams()
+
+
+# ---------------------------------------------------------------------------------------------------- time to target
+
+X = {"episodes": np.array([0, 100, 200, 300, 400]), "timesteps": np.array([0, 2000, 4000, 6000, 8000]), "seconds": None}
+
+
+def test_a_curve_that_reaches_the_target_and_stays():
+    curve = [-3.0, 12.0, 25.0, 26.4, 26.1]
+    assert first_reach(curve, 26.0) == 3 and settling_index(curve) == 3
+    times = time_to_target(curve, X, 26.0)
+    assert times["episodes_to_target"] == 300 and times["timesteps_to_target"] == 6000
+    assert times["episodes_to_settle"] == 300 and math.isnan(times["seconds_to_target"])  # no seconds recorded
+
+
+def test_a_curve_that_never_reaches_the_target():
+    curve = [-3.0, 12.0, 25.0, 25.9, 25.8]
+    assert first_reach(curve, 26.0) is None
+    times = time_to_target(curve, X, 26.0)
+    assert math.isnan(times["episodes_to_target"]) and math.isnan(times["timesteps_to_target"])
+    assert times["episodes_to_settle"] == 300  # it settles all the same
+    assert all(math.isnan(value) for key, value in time_to_target(curve, X, None).items() if key.endswith("_target"))
+
+
+def test_a_curve_that_reaches_the_target_then_loses_it():
+    curve = [0.0, 27.0, 10.0, 8.0, 8.3]
+    assert first_reach(curve, 26.0) == 1  # time to target counts the first time
+    assert settling_index(curve) == 3  # and settling the last time it left its final level's band
+    times = time_to_target(curve, X, 26.0)
+    assert times["episodes_to_target"] == 100 and times["timesteps_to_settle"] == 6000
+    assert settling_index([5.0]) == 0 and settling_index([]) is None and settling_index([1.0, 2.0], tolerance=1.0) == 0
+
+
+def test_the_training_clock_leaves_out_evaluations():
+    clock, shared = TrainingClock(), TrainingClock(share=2)  # shared: by the two replicas of a population
+    clock.start()
+    shared.start()
+    time.sleep(0.2)
+    with clock.paused(), shared.paused():  # an evaluation
+        time.sleep(0.3)
+    assert 0.2 <= clock.seconds < 0.45 and shared.seconds == pytest.approx(clock.seconds / 2, abs=0.02)
+
+
+def test_smoke_keeps_the_options_given_and_help_shows_the_defaults(capsys):
+    from sb3_gaxnet.reproduce import cli, cooperative
+
+    assert cli.parse_args(["--smoke"]).seeds == cli.SMOKE_SEEDS and cli.parse_args([]).seeds == 5
+    args = cli.parse_args(["--smoke", "--seeds", "3", "--episodes", "7", "--final-episodes", "5"])
+    assert args.seeds == 3  # --smoke no longer overrides an explicit --seeds
+    budget = cli.budget_of(args, get_task("UAVURLLC-v0"))
+    assert budget.train == 7 and budget.final_episodes == 5
+    assert budget.eval_every == get_task("UAVURLLC-v0").smoke.eval_every  # the rest: the smoke budget
+    for command in (cli.BENCHMARK, cooperative.COOPERATIVE):
+        with pytest.raises(SystemExit):
+            cli.parse_args(["--help"], command)
+        assert "(default: 0)" in capsys.readouterr().out  # --first-seed's
