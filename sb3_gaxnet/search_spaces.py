@@ -30,10 +30,18 @@ TARGET_UPDATES = {
 }
 
 
-def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
+#: The env options of the UAV task a study searches (a task's ``env_options`` in :mod:`sb3_gaxnet.tasks`).
+UAV_ENV_OPTIONS = {"time_feature": (False, True), "shaping_separation": (0.0, 5.0)}
+
+
+def sample_hyperparams(
+    trial, n_envs: int | None = None, env_options: dict[str, tuple] | None = None, shaping: bool = True
+) -> dict[str, Any]:
     """The search space: one configuration drawn by an Optuna ``trial``. The RL Zoo's ``--optimize`` uses
     it too (:func:`sb3_gaxnet.zoo.sample_gaxnet_qmix_params`), with the Zoo's ``n_envs`` and without the
-    env options (the Zoo builds the env from ``--env-kwargs``).
+    env options (the Zoo builds the env from ``--env-kwargs``). On another task than the UAV task the env
+    options are that task's (``env_options``), and ``shaping_coef`` is fixed at 0 where its envs declare no
+    shaping potential (``shaping=False``).
 
     ============================  =====================================================================
     trial parameter               range (what it sets)
@@ -62,6 +70,9 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
     ============================  =====================================================================
 
     :param n_envs: a fixed number of environments (recorded as a one-choice parameter), or None to search it
+    :param env_options: the env options searched and their choices (default: the UAV task's,
+        :data:`UAV_ENV_OPTIONS`, the last two rows above)
+    :param shaping: search potential shaping (its env declares a potential)
     :return: the constructor arguments of ``GAXNetQMIX`` plus ``n_envs`` and, unless ``n_envs`` is
         given, ``env_kwargs``
     """
@@ -86,17 +97,15 @@ def sample_hyperparams(trial, n_envs: int | None = None) -> dict[str, Any]:
             "dueling": trial.suggest_categorical("dueling", [False, True]),
         },
     }
-    if shaping := trial.suggest_categorical("shaping_coef", [0.0, 1.0, 3.0]):
-        params["reward_transforms"] = {"potential_shaping": shaping}
+    if coef := trial.suggest_categorical("shaping_coef", [0.0, 1.0, 3.0] if shaping else [0.0]):
+        params["reward_transforms"] = {"potential_shaping": coef}
     params["agent_td_coef"] = trial.suggest_categorical("agent_td_coef", [0.0, 1.0])
     if trial.suggest_categorical("prioritized_replay", [False, True]):
         params["replay_buffer_class"] = "PrioritizedEpisodeReplayBuffer"
         params["replay_buffer_kwargs"] = dict(PRIORITIZED_REPLAY)
+    options = UAV_ENV_OPTIONS if env_options is None else env_options
     if with_env_options:
-        params["env_kwargs"] = {
-            "time_feature": trial.suggest_categorical("time_feature", [False, True]),
-            "shaping_separation": trial.suggest_categorical("shaping_separation", [0.0, 5.0]),
-        }
+        params["env_kwargs"] = {name: trial.suggest_categorical(name, list(choices)) for name, choices in options.items()}
     return params
 
 
@@ -195,10 +204,14 @@ PPO_DEFAULTS = {
 }
 
 
-def trial_hyperparams(learner: str, trial, policy: str) -> dict[str, Any]:
-    """The Zoo-style hyperparameters a trial draws from ``learner``'s search space, with ``policy``."""
-    sample = sample_ppo_hyperparams if learner in PPO_LEARNERS else sample_hyperparams
-    return {"policy": policy, **sample(trial)}
+def trial_hyperparams(
+    learner: str, trial, policy: str, env_options: dict[str, tuple] | None = None, shaping: bool = True
+) -> dict[str, Any]:
+    """The Zoo-style hyperparameters a trial draws from ``learner``'s search space, with ``policy`` (value learners:
+    ``env_options`` and ``shaping`` as :func:`sample_hyperparams` takes them)."""
+    if learner in PPO_LEARNERS:
+        return {"policy": policy, **sample_ppo_hyperparams(trial)}
+    return {"policy": policy, **sample_hyperparams(trial, env_options=env_options, shaping=shaping)}
 
 
 def enqueued_trials(learner: str) -> list[dict[str, Any]]:

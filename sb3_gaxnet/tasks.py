@@ -120,6 +120,10 @@ class Task:
     :param zoo_fallback: the Zoo entry read when a Zoo file has none for :attr:`env_id` (None: none)
     :param metrics: the measures of its evaluation shown in the tables, after the returns
     :param seed_metrics: ``seeds.csv`` column -> summary key, after the return of each seed
+    :param env_options: the env options a tuning study searches, with their choices (``env_kwargs`` the task's
+        envs take: a ``gym.make`` keyword or a config field)
+    :param declares_shaping: whether its envs declare a ``shaping_potential`` (a study then searches potential
+        shaping; elsewhere the reward transform would be refused)
     :param report: ``"module:function"`` drawing its own figures and tables, called as ``function(root, rows,
         curves, finals, references)`` (the arguments of :func:`sb3_gaxnet.reproduce.reports.aggregate`'s
         tables) and returning Markdown to append to the results table (None: nothing more)
@@ -141,6 +145,8 @@ class Task:
     zoo_fallback: str | None = None
     metrics: tuple[Metric, ...] = ()
     seed_metrics: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    env_options: Mapping[str, tuple[Any, ...]] = dataclasses.field(default_factory=dict)
+    declares_shaping: bool = False
     report: str | None = None
 
     def __post_init__(self) -> None:
@@ -251,6 +257,8 @@ def uav_task(env_id: str) -> Task:
         zoo_fallback="UAVURLLC-v0",
         metrics=UAV_METRICS,
         seed_metrics={"collisions": "collisions_per_episode"},
+        env_options={"time_feature": (False, True), "shaping_separation": (0.0, 5.0)},
+        declares_shaping=True,
         report="sb3_gaxnet.reproduce.reports:paper_report",
     )
 
@@ -313,6 +321,7 @@ def joint_env_task(
     zoo_fallback: str | None = None,
     budget: RunBudget = JOINT_BUDGET,
     smoke: RunBudget = JOINT_SMOKE,
+    env_options: Mapping[str, tuple[Any, ...]] | None = None,
 ) -> Task:
     """A task of a registered Gymnasium id of a joint env (``Dict`` observation with ``own``,
     ``MultiDiscrete`` actions, a team reward: a PettingZoo env in :class:`~sb3_gaxnet.PettingZooJointEnv`).
@@ -328,6 +337,7 @@ def joint_env_task(
     :param zoo_fallback: the Zoo entry to read when the Zoo files have none for ``env_id``
     :param budget: the default budget of a run
     :param smoke: the budget of ``--smoke``
+    :param env_options: the env options a tuning study searches, with their choices (none by default)
     """
     return Task(
         env_id=env_id,
@@ -342,7 +352,12 @@ def joint_env_task(
         smoke_overrides=(("batch_size", 4), ("buffer_size", 50), ("n_envs", 2)),
         target=target,
         zoo_fallback=zoo_fallback,
+        env_options=env_options or {},
     )
+
+
+#: The env options of the PettingZoo tasks of this package that a study searches (``PettingZooJointEnv``'s).
+PETTINGZOO_OPTIONS = {"time_feature": (False, True)}
 
 
 class FixedAssignmentPolicy:
@@ -366,6 +381,7 @@ register_task(
     joint_env_task(
         SIMPLE_SPREAD_ID,
         references={"fixed_assignment": Reference("agent i to landmark i", lambda config, seed: FixedAssignmentPolicy())},
+        env_options=PETTINGZOO_OPTIONS,
     )
 )
-register_task(joint_env_task(FORAGING_ID))
+register_task(joint_env_task(FORAGING_ID, env_options=PETTINGZOO_OPTIONS))

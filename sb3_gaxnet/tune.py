@@ -20,14 +20,19 @@ kill during a write is repaired when it is opened (:func:`repair_journal`). ``--
 top-10 table, all trials as CSV, Optuna's optimisation history and parameter importances, and the best
 configuration (as ``best.json`` and as a Zoo file).
 
+``--env`` tunes on any task of :mod:`sb3_gaxnet.tasks` (its budget unit, Zoo entries and env options);
+``--objective time-to-target`` scores the final return and the training seconds to ``--target`` (two objectives,
+a Pareto front; ``docs/tuning.rst``).
+
     python -m sb3_gaxnet.tune --learner gaxnet --trials 12 --seeds 3 --episodes 2500 --workers 2
     python -m sb3_gaxnet.tune --learner gaxnet --report
+    python -m sb3_gaxnet.tune --learner qmix --env MPESimpleSpread-v4 --steps 200000
+    python -m sb3_gaxnet.tune --learner gaxnet --objective time-to-target --target 26
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -36,9 +41,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, TRAINED
+import numpy as np
+
+from sb3_gaxnet.reproduce.learners import TRAINED
+from sb3_gaxnet.reproduce.seeds import Budget, train_seeds
 from sb3_gaxnet.search_spaces import ADDED_PARAMETERS, PPO_LEARNERS, enqueued_trials, trial_hyperparams
 from sb3_gaxnet.studies import retry_stale_trials, sampler_seed, storage_argument, storage_of
+from sb3_gaxnet.tasks import TASKS, get_task
 
 #: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
 LEARNERS = TRAINED
@@ -46,85 +55,33 @@ LEARNERS = TRAINED
 DEFAULT_OUT = "tuning_runs"
 
 
-def learner_hyperparams(learner: str, trial) -> dict[str, Any]:
-    """The Zoo-style hyperparameters a trial draws for ``learner``, with its policy: the override of
-    :data:`LEARNERS`, else its Zoo file's (``MlpPolicy``, ``StateCriticPolicy``)."""
+def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0") -> dict[str, Any]:
+    """The Zoo-style hyperparameters a trial draws for ``learner`` on ``env_id``'s task, with its policy: the override
+    of :data:`LEARNERS`, else its Zoo file's (``MlpPolicy``, ``StateCriticPolicy``); the task's env options and
+    whether it declares a shaping potential shape the space (:mod:`sb3_gaxnet.tasks`)."""
     from sb3_gaxnet.zoo import load_hyperparams
 
     zoo_file, policy = LEARNERS[learner]
-    return trial_hyperparams(learner, trial, policy or load_hyperparams(zoo_file, "UAVURLLC-v0")["policy"])
+    task = get_task(env_id)
+    policy = policy or load_hyperparams(zoo_file, env_id, fallback=task.zoo_fallback)["policy"]
+    return trial_hyperparams(learner, trial, policy, dict(task.env_options), task.declares_shaping)
 
 
-@dataclasses.dataclass(frozen=True)
-class Budget:
-    """What one trial spends."""
-
-    seeds: tuple[int, ...] = (0, 1, 2)
-    episodes: int = 2500
-    eval_every: int = 500
-    eval_episodes: int = 20
-    final_episodes: int = 100
+#: ``--objective``: what a trial scores. ``final``: the IQM over seeds of the final greedy return (one objective,
+#: pruned); ``time-to-target``: that and the median over seeds of the training seconds until an evaluation first
+#: reaches ``--target`` (two objectives, a Pareto front; a seed that never reaches it counts twice its seconds).
+OBJECTIVES = ("final", "time-to-target")
 
 
-def train_seeds(learner: str, params: dict[str, Any], budget: Budget, report=None, population: bool = False) -> list[float]:
-    """Train one configuration on every seed of ``budget``, one after the other; return each seed's final
-    greedy return. Each seed's run is the one ``python -m sb3_gaxnet.reproduce`` would train (one
-    ``learn`` call over the whole budget, so that every schedule runs over it), paused for evaluations.
-
-    :param params: Zoo-style hyperparameters with the policy (:func:`learner_hyperparams`)
-    :param report: called as ``report(step, return)`` after every ``eval_every`` episodes of a seed with
-        that seed's mean greedy evaluation return; seed i's k-th evaluation is step ``i * C + k - 1``
-        (C evaluations per seed), so that the pruner compares like with like across trials (it may
-        raise ``optuna.TrialPruned``, which stops the trial)
-    :param population: train the seeds at once, as one :class:`~sb3_gaxnet.Population` (value learners
-        only): the same runs and steps, reported in the order the seeds reach them
-    """
-    import torch
-
-    from sb3_gaxnet.evaluation import evaluate
-    from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, build_learner, build_population, value_actor
-    from uav_urllc import UAVURLLCConfig
-
-    if population and learner in PPO_LEARNERS:
-        raise ValueError(f"a population trains a value learner (gaxnet, attention, qmix), not {learner!r}")
-    torch.set_num_threads(1)
-    config = UAVURLLCConfig(**(params.get("env_kwargs") or {}))
-    agents_per_entry = config.n_uavs if learner in PPO_LEARNERS else 1  # PPO: one VecEnv entry per UAV
-    per_seed = math.ceil(budget.episodes / budget.eval_every) - 1  # evaluations before the end
-    timesteps = budget.episodes * config.episode_length * agents_per_entry
-
-    def evaluations(i: int, model, actor) -> PeriodicEvaluation:
-        def evaluation(episodes: int) -> None:
-            k = episodes // budget.eval_every
-            if report is not None and k <= per_seed:
-                returns = evaluate(actor(model), budget.eval_episodes, seed=EVAL_SEED, config=config).returns
-                report(i * per_seed + k - 1, float(returns.mean()))
-
-        return PeriodicEvaluation(budget.eval_every, budget.episodes, agents_per_entry, evaluation)
-
-    def final(model, actor) -> float:
-        return float(evaluate(actor(model), budget.final_episodes, seed=FINAL_SEED, config=config).returns.mean())
-
-    if population:
-        replicas = build_population(params, list(budget.seeds), config)
-        replicas.learn(timesteps, callback=[evaluations(i, model, value_actor) for i, model in enumerate(replicas.models)])
-        return [final(model, value_actor) for model in replicas.models]
-    finals = []
-    for i, seed in enumerate(budget.seeds):
-        model, actor = build_learner(learner, params, seed, config)
-        model.learn(timesteps, callback=evaluations(i, model, actor))
-        finals.append(final(model, actor))
-    return finals
-
-
-def objective(trial, learner: str, budget: Budget, population: bool = False) -> float:
-    """The IQM over seeds of the final greedy return of the trial's configuration (``population``: see
-    :func:`train_seeds`)."""
+def objective(trial, learner: str, budget: Budget, population: bool = False, timed: bool = False) -> float | tuple:
+    """What a trial scores (:data:`OBJECTIVES`; ``timed``: the two objectives of ``time-to-target``), training its
+    configuration on the budget's seeds (``population``: see :func:`~sb3_gaxnet.reproduce.seeds.train_seeds`)."""
     import optuna
 
     from sb3_gaxnet.reproduce.statistics import iqm
 
-    params = learner_hyperparams(learner, trial)
+    task = get_task(budget.env_id)
+    params = learner_hyperparams(learner, trial, budget.env_id)
 
     def report(step: int, value: float) -> None:
         trial.report(value, step)
@@ -132,26 +89,44 @@ def objective(trial, learner: str, budget: Budget, population: bool = False) -> 
             raise optuna.TrialPruned()
 
     trial.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})  # see retry_stale_trials
-    trial.set_user_attr("budget", {"seeds": list(budget.seeds), "episodes": budget.episodes})
-    finals = train_seeds(learner, params, budget, report, population)
-    trial.set_user_attr("seed_returns", finals)
-    return iqm(finals)
+    recorded = {"seeds": list(budget.seeds), task.unit: budget.train, "env_id": budget.env_id, "target": budget.target}
+    trial.set_user_attr("budget", recorded)
+    results = train_seeds(learner, params, budget, None if timed else report, population)
+    trial.set_user_attr("seed_returns", [result.final for result in results])
+    trial.set_user_attr("seed_seconds", [result.seconds for result in results])
+    trial.set_user_attr("seed_seconds_to_target", [result.seconds_to_target for result in results])
+    final = iqm([result.final for result in results])
+    if not timed:
+        return final
+    times = [result.seconds_to_target if result.seconds_to_target is not None else 2 * result.seconds for result in results]
+    return final, float(np.median(times))
 
 
 def open_study(args: argparse.Namespace):
     import optuna
 
+    timed = args.objective == "time-to-target"
     return optuna.create_study(
-        study_name=args.study_name or args.learner,
+        study_name=study_name(args),
         storage=storage_of(args.storage, Path(args.out), args.learner),
-        direction="maximize",
+        directions=["maximize", "minimize"] if timed else ["maximize"],
         load_if_exists=True,
         pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=1),
     )
 
 
+def study_name(args: argparse.Namespace) -> str:
+    """``--study-name``, else the learner's name, with the env id off the UAV task and ``_time`` for time to target."""
+    if args.study_name:
+        return args.study_name
+    name = args.learner if args.env == "UAVURLLC-v0" else f"{args.learner}_{args.env}"
+    return name + ("_time" if args.objective == "time-to-target" else "")
+
+
 def _budget(args: argparse.Namespace) -> Budget:
-    return Budget(tuple(range(args.seeds)), args.episodes, args.eval_every, args.eval_episodes, args.final_episodes)
+    train = args.steps if get_task(args.env).unit == "steps" else args.episodes
+    seeds = tuple(range(args.seeds))
+    return Budget(seeds, train, args.eval_every, args.eval_episodes, args.final_episodes, args.env, args.target)
 
 
 def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
@@ -166,7 +141,9 @@ def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
         args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
     study.optimize(
-        lambda trial: objective(trial, args.learner, _budget(args), args.population), n_trials=n_trials, callbacks=[enough]
+        lambda trial: objective(trial, args.learner, _budget(args), args.population, args.objective == "time-to-target"),
+        n_trials=n_trials,
+        callbacks=[enough],
     )
 
 
@@ -201,8 +178,11 @@ def run(args: argparse.Namespace) -> None:
 
 
 def write_report(args: argparse.Namespace) -> Path:
-    """The study's artefacts under ``<out>/<learner>/``: ``top10.md``, ``trials.csv``, ``history.png``,
-    ``importance.png`` and ``best.json`` (the best trial's parameters, seed returns and constructor arguments)."""
+    """The study's artefacts under ``<out>/<learner>/`` (``<out>/<study>/`` off the default study): ``top10.md``,
+    ``trials.csv``, ``history.png`` and ``importance.png`` (one objective) or ``pareto_front.png`` (time to target),
+    ``best.json`` (the chosen trial's parameters, results and constructor arguments) and ``zoo.yml``. With time to
+    target the chosen trial is the fastest of the Pareto front whose final return is at least ``--min-final``
+    (else the front's best final return)."""
     import warnings
 
     import matplotlib
@@ -213,71 +193,79 @@ def write_report(args: argparse.Namespace) -> Path:
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     from optuna.visualization import matplotlib as optuna_plots
 
-    study = open_study(args)
-    folder = Path(args.out) / args.learner
+    study, timed = open_study(args), args.objective == "time-to-target"
+    folder = Path(args.out) / (args.learner if study_name(args) == args.learner else study_name(args))
     folder.mkdir(parents=True, exist_ok=True)
-    complete = sorted(
-        (t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE), key=lambda t: t.value, reverse=True
-    )
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if timed:  # the Pareto front, fastest first
+        ranked = sorted(study.best_trials, key=lambda t: t.values[1])
+        eligible = [t for t in ranked if t.values[0] >= args.min_final]
+        chosen = eligible[0] if eligible else max(ranked, key=lambda t: t.values[0], default=None)
+        score = "Pareto front of the IQM final return and the median training seconds to the target"
+        plots = (
+            (lambda s: optuna_plots.plot_pareto_front(s, target_names=["final return", "seconds to target"]), "pareto_front"),
+        )
+    else:
+        ranked = sorted(complete, key=lambda t: t.value, reverse=True)
+        chosen = ranked[0] if ranked else None
+        score = "IQM over seeds of the final greedy return"
+        plots = ((optuna_plots.plot_optimization_history, "history"), (optuna_plots.plot_param_importances, "importance"))
     study.trials_dataframe().to_csv(folder / "trials.csv", index=False)
     names = sorted({name for trial in complete for name in trial.params})
     lines = [
         f"Top trials of study `{study.study_name}` ({len(complete)} complete, {_finished(study) - len(complete)} pruned; "
-        f"score: IQM over seeds of the final greedy return)",
+        f"score: {score})",
         "",
-        "| trial | score | seed returns | " + " | ".join(names) + " |",
-        "|" + " --- |" * (3 + len(names)),
+        "| trial | score | seed returns | seed seconds to target | " + " | ".join(names) + " |",
+        "|" + " --- |" * (4 + len(names)),
     ]
-    for trial in complete[:10]:
+    for trial in ranked[:10]:
         seeds = ", ".join(f"{value:.1f}" for value in trial.user_attrs.get("seed_returns", []))
+        times = ", ".join("-" if t is None else f"{t:.0f}" for t in trial.user_attrs.get("seed_seconds_to_target", []))
         cells = [str(trial.params.get(name, "")) for name in names]
-        lines.append(f"| {trial.number} | {trial.value:.2f} | {seeds} | " + " | ".join(cells) + " |")
+        values = ", ".join(f"{value:.2f}" for value in trial.values)
+        lines.append(f"| {trial.number} | {values} | {seeds} | {times} | " + " | ".join(cells) + " |")
     (folder / "top10.md").write_text("\n".join(lines) + "\n")
-    for plot, name in (
-        (optuna_plots.plot_optimization_history, "history"),
-        (optuna_plots.plot_param_importances, "importance"),
-    ):
+    for plot, name in plots:
         try:
             axes = plot(study)
-        except (ValueError, RuntimeError) as error:  # too few complete trials for importances
+        except (ValueError, RuntimeError) as error:  # too few complete trials
             print(f"no {name} plot: {error}")
             continue
         axes.figure.set_size_inches(8, 5)
         axes.figure.tight_layout()
         axes.figure.savefig(folder / f"{name}.png", dpi=100)
         matplotlib.pyplot.close(axes.figure)
-    if complete:
-        best = complete[0]
-        fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **best.params})
-        params = learner_hyperparams(args.learner, fixed)  # the arguments it stands for
-        data = {"number": best.number, "score": best.value, "params": best.params, **best.user_attrs}
+    if chosen is not None:
+        fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **chosen.params})
+        params = learner_hyperparams(args.learner, fixed, args.env)  # the arguments it stands for
+        data = {"number": chosen.number, "score": chosen.values, "params": chosen.params, **chosen.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
-        (folder / "zoo.yml").write_text(zoo_file(args, best.number, params, best.user_attrs.get("budget")))
+        (folder / "zoo.yml").write_text(zoo_file(args, chosen.number, params, chosen.user_attrs.get("budget")))
     return folder
 
 
-def zoo_file(
-    args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any] | None, episodes: int = 5000
-) -> str:
-    """The best configuration as an RL Zoo hyperparameter file (keyed by the task ids), for ``episodes`` episodes;
-    ``budget`` (``seeds``, ``episodes``) is what the trial spent as it recorded it (None for trials made before the
-    tuner recorded it: the header says so rather than guess from the command line)."""
+def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any] | None) -> str:
+    """A configuration as an RL Zoo hyperparameter file keyed by the task's id, for the task's default budget;
+    ``budget`` is what the trial spent as it recorded it (None for trials made before the tuner recorded it: the
+    header says so rather than guess from the command line)."""
     import yaml
 
     from sb3_gaxnet.zoo import load_hyperparams
-    from uav_urllc import UAVURLLCConfig
 
+    task = get_task(args.env)
     zoo_algo = LEARNERS[args.learner][0]
     params = dict(params)
-    config = UAVURLLCConfig()
-    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: N per slot
-        n_timesteps = episodes * config.episode_length * config.n_uavs
+    config = task.make_config(params.get("env_kwargs") or {})
+    n_timesteps = task.joint_steps(task.budget.train, config)
+    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: N per step
+        n_timesteps *= len(task.make_env(1, config, 0, None).action_space.nvec)
         fixed: dict[str, Any] = {}
         policy_kwargs = params.pop("policy_kwargs")
     else:  # the network sizes the studies keep fixed: those of the paper's Zoo file
-        n_timesteps = episodes * config.episode_length
         fixed = {"buffer_size": 5000, "learning_starts": 0, "train_freq": [1, "episode"], "max_grad_norm": 10, "mixer": "qmix"}
-        policy_kwargs = {**load_hyperparams(zoo_algo, "UAVURLLC-v0")["policy_kwargs"], **params.pop("policy_kwargs")}
+        paper = load_hyperparams(zoo_algo, args.env, fallback=task.zoo_fallback)["policy_kwargs"]
+        policy_kwargs = {**paper, **params.pop("policy_kwargs")}
     entry = {
         "n_timesteps": float(n_timesteps),
         "policy": params.pop("policy"),
@@ -286,18 +274,18 @@ def zoo_file(
         **params,
         "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
     }
-    study = f"the Optuna study '{args.study_name or args.learner}'"
+    study = f"the Optuna study '{study_name(args)}'"
     if budget is None:
         tuned = f"TUNED by {study} (trial {number}, which did not record its seeds and budget)"
     else:
+        unit = "steps" if "steps" in budget else "episodes"
         seeds = ", ".join(map(str, budget["seeds"]))
-        tuned = f"TUNED on seeds {seeds} by {study} (trial {number}; {budget['episodes']} episodes per seed and trial)"
+        tuned = f"TUNED on seeds {seeds} by {study} (trial {number}; {budget[unit]} {unit} per seed and trial)"
     header = (
         f"# {zoo_algo}: {tuned}, reported\n"
-        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --report.\n"
+        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --env {args.env} --report.\n"
     )
-    body = yaml.safe_dump({"UAVURLLC-v0": entry}, sort_keys=False)
-    return header + body
+    return header + yaml.safe_dump({args.env: entry}, sort_keys=False)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -307,10 +295,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--learner", choices=list(LEARNERS), default="gaxnet", help="the learner whose study it is")
+    parser.add_argument("--env", choices=list(TASKS), default="UAVURLLC-v0", metavar="ID", help="the task (sb3_gaxnet.tasks)")
+    parser.add_argument(
+        "--objective", choices=OBJECTIVES, default="final", help="final return, or final return and seconds to --target"
+    )
+    parser.add_argument("--target", type=float, help="the return timed by --objective time-to-target (None: the task's)")
+    parser.add_argument("--min-final", type=float, help="the final return the reported trial needs (None: --target)")
     parser.add_argument("--trials", type=int, default=12, help="the study's target number of finished trials")
     parser.add_argument("--seeds", type=int, default=3, help="seeds per trial: 0 .. n-1 (tuning seeds)")
-    parser.add_argument("--episodes", type=int, default=2500, help="training episodes per seed and trial")
-    parser.add_argument("--eval-every", type=int, default=500, help="episodes between the reports to the pruner")
+    parser.add_argument("--episodes", type=int, default=2500, help="training episodes per seed and trial (the UAV task)")
+    parser.add_argument("--steps", type=int, default=200_000, help="training joint env steps per seed and trial (MPE, LBF)")
+    parser.add_argument(
+        "--eval-every", type=int, default=500, help="episodes (or steps: then 10 000 if left at 500) between evaluations"
+    )
     parser.add_argument("--eval-episodes", type=int, default=20, help="episodes of each intermediate evaluation")
     parser.add_argument("--final-episodes", type=int, default=100, help="episodes of the final evaluation")
     parser.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), help="parallel processes")
@@ -334,9 +331,20 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--report", action="store_true", help="only write the report of the study")
     args = parser.parse_args(argv)
+    task = get_task(args.env)
+    if task.unit == "steps" and args.eval_every == parser.get_default("eval_every"):
+        args.eval_every = task.budget.eval_every
+    args.target = task.target if args.target is None else args.target
+    args.min_final = args.target if args.min_final is None else args.min_final
+    if args.objective == "time-to-target" and args.target is None:
+        parser.error(f"--objective time-to-target needs a --target: {args.env}'s task has no default")
+    if args.min_final is None:
+        args.min_final = -math.inf
+    if args.learner in PPO_LEARNERS and task.ppo is None:
+        parser.error(f"{args.learner} cannot run on {args.env}: its task has no PPO face")
     if args.population and args.learner in PPO_LEARNERS:
         parser.error(f"--population trains a value learner (gaxnet, attention, qmix), not {args.learner}")
-    for name in ("trials", "seeds", "episodes", "eval_every", "eval_episodes", "final_episodes", "workers"):
+    for name in ("trials", "seeds", "episodes", "steps", "eval_every", "eval_episodes", "final_episodes", "workers"):
         if getattr(args, name) < (0 if name == "trials" else 1):
             parser.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     return args

@@ -187,3 +187,14 @@ def test_sb3_subproc_vec_env_trains(tmp_path):
         assert model.n_updates > 0 and time.time() - start < 120
     finally:
         env.close()
+
+
+def test_the_throughput_bench_says_what_it_measures_as_it_goes(capsys, monkeypatch):
+    """``python -m sb3_gaxnet.throughput`` prints each section as it ends (it was silent for minutes); ``--quick``."""
+    from sb3_gaxnet import throughput
+
+    monkeypatch.setattr(throughput, "bench_envs", lambda seconds: {"simulator [agent-steps/s]": seconds})
+    throughput.main(["--quick", "--skip-training"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("# machine:") and lines[1] == "## environments ..."
+    assert lines[2].split() == ["simulator", "[agent-steps/s]", "0.50"]  # --quick: half a second per figure

@@ -10,6 +10,8 @@ import optuna
 import pytest
 
 from sb3_gaxnet import search_spaces, studies, tune
+from sb3_gaxnet.reproduce.runs import FINAL_SEED
+from sb3_gaxnet.reproduce.seeds import SeedResult
 from sb3_gaxnet.search_spaces import HAND_TUNED, PPO_DEFAULTS, TIME_AWARE, sample_hyperparams
 
 TINY = ["--episodes", "20", "--eval-every", "10", "--eval-episodes", "2", "--final-episodes", "2"]
@@ -23,7 +25,8 @@ def _finished(study) -> list[int]:
 @pytest.fixture
 def untrained(monkeypatch):
     """Trials that train nothing (every seed returns 0), for the tests of the study's bookkeeping."""
-    monkeypatch.setattr(tune, "train_seeds", lambda learner, params, budget, *_: [0.0] * len(budget.seeds))
+    untrained_seed = SeedResult(final=0.0, seconds=1.0, seconds_to_target=None)
+    monkeypatch.setattr(tune, "train_seeds", lambda learner, params, budget, *_: [untrained_seed] * len(budget.seeds))
 
 
 def _quick(tmp_path, *args: str) -> list[str]:
@@ -185,27 +188,72 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
     from uav_urllc import UAVURLLCConfig
 
     params = tune.learner_hyperparams(learner, optuna.trial.FixedTrial(trial))
-    budget = tune.Budget(seeds=(0,), episodes=episodes, eval_every=episodes // 2, eval_episodes=2, final_episodes=4)
+    budget = tune.Budget(seeds=(0,), train=episodes, eval_every=episodes // 2, eval_episodes=2, final_episodes=4)
     reports = []
     chunked = tune.train_seeds(learner, params, budget, report=lambda step, value: reports.append(step))
     config = UAVURLLCConfig(**params["env_kwargs"])
     model, actor = build_learner(learner, params, 0, config)
     model.learn(episodes * 20 * (4 if learner == "mappo" else 1))
-    whole = evaluate(actor(model), 4, seed=tune.FINAL_SEED, config=config).returns.mean()
-    assert reports == [0] and chunked == [pytest.approx(whole, abs=1e-9)]
+    whole = evaluate(actor(model), 4, seed=FINAL_SEED, config=config).returns.mean()
+    assert reports == [0] and [seed.final for seed in chunked] == [pytest.approx(whole, abs=1e-9)]
 
 
 def test_a_population_trial_trains_the_same_seeds():
     """``--population`` trains a trial's seeds as one Population: the same final returns and reports."""
     params = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
-    budget = tune.Budget(seeds=(0, 1), episodes=64, eval_every=32, eval_episodes=2, final_episodes=4)
+    budget = tune.Budget(seeds=(0, 1), train=64, eval_every=32, eval_episodes=2, final_episodes=4)
     alone, together = [], []
-    finals = tune.train_seeds("qmix", params, budget, report=lambda step, value: alone.append((step, value)))
+    finals = [seed.final for seed in tune.train_seeds("qmix", params, budget, lambda step, value: alone.append((step, value)))]
     pooled = tune.train_seeds("qmix", params, budget, lambda step, value: together.append((step, value)), population=True)
-    assert pooled == pytest.approx(finals, abs=1e-6) and len(set(finals)) == 2
+    assert [seed.final for seed in pooled] == pytest.approx(finals, abs=1e-6) and len(set(finals)) == 2
     assert [step for step, _ in sorted(together)] == [step for step, _ in alone] == [0, 1]
     assert [value for _, value in sorted(together)] == pytest.approx([value for _, value in alone], abs=1e-6)
     with pytest.raises(ValueError, match="not 'mappo'"):
         tune.train_seeds("mappo", params, budget, population=True)
     with pytest.raises(SystemExit):
         tune.parse_args(["--learner", "ps_ppo", "--population"])
+
+
+def test_a_time_to_target_study_of_two_trials(tmp_path):
+    """``--objective time-to-target``: two objectives (final return, seconds to the target), a Pareto front, and
+    the fastest trial of the front whose final return is at least --min-final as the Zoo file."""
+    args = [*_quick(tmp_path, "--trials", "2", "--objective", "time-to-target", "--target", "-1000")]
+    tune.main([*args, "--min-final", "-1000"])
+    folder = tmp_path / "qmix_time"
+    for name in ("top10.md", "trials.csv", "pareto_front.png", "best.json", "zoo.yml"):
+        assert (folder / name).exists(), name
+    study = optuna.load_study(study_name="qmix_time", storage=studies.storage_of(None, tmp_path, "qmix"))
+    assert [len(trial.values) for trial in study.trials] == [2, 2]
+    best = json.loads((folder / "best.json").read_text())
+    (seconds,) = best["seed_seconds_to_target"]  # any evaluation reaches -1000: timed at the first one
+    assert 0 < seconds <= best["seed_seconds"][0] and best["score"][1] == pytest.approx(seconds)
+    fastest = min(study.best_trials, key=lambda trial: trial.values[1])
+    assert best["number"] == fastest.number
+    with pytest.raises(SystemExit):  # MPE's task has no default target
+        tune.parse_args(["--env", "MPESimpleSpread-v4", "--objective", "time-to-target"])
+
+
+def test_an_unreached_target_counts_twice_the_seconds():
+    params = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
+    budget = tune.Budget(seeds=(0,), train=40, eval_every=20, eval_episodes=2, final_episodes=2, target=1e9)
+    (seed,) = tune.train_seeds("qmix", params, budget)
+    assert seed.seconds_to_target is None and seed.seconds > 0
+    trial = optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32})
+    final, seconds = tune.objective(trial, "qmix", budget, timed=True)
+    assert trial.user_attrs["seed_seconds_to_target"] == [None]
+    assert seconds == pytest.approx(2 * trial.user_attrs["seed_seconds"][0]) and final == trial.user_attrs["seed_returns"][0]
+
+
+def test_the_tuner_on_a_task_other_than_the_uav_task(tmp_path):
+    """``--env``: any registered task, its budget in its unit, its env options in the search space (MPE: no shaping,
+    no separation term; the time feature of PettingZooJointEnv)."""
+    quick = ["--steps", "100", "--eval-every", "50", "--eval-episodes", "2", "--final-episodes", "2"]
+    argv = ["--learner", "qmix", "--env", "MPESimpleSpread-v4", "--seeds", "1", "--workers", "1", "--trials", "1"]
+    tune.main([*argv, "--out", str(tmp_path), "--no-enqueue", *quick, "--startup-trials", "1"])
+    folder = tmp_path / "qmix_MPESimpleSpread-v4"
+    best = json.loads((folder / "best.json").read_text())
+    assert best["budget"] == {"seeds": [0], "steps": 100, "env_id": "MPESimpleSpread-v4", "target": None}
+    assert set(best["constructor"]["env_kwargs"]) == {"time_feature"} and best["params"]["shaping_coef"] == 0.0
+    assert (
+        "MPESimpleSpread-v4:" in (folder / "zoo.yml").read_text() and "100 steps per seed" in (folder / "zoo.yml").read_text()
+    )
