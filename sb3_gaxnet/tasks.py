@@ -41,7 +41,7 @@ import uav_urllc
 from sb3_gaxnet.evaluation import EvaluationResult, RandomPolicy, evaluate
 from sb3_gaxnet.lbf import FORAGING_ID
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
-from uav_urllc import GreedyChasePolicy, UAVURLLCConfig, UAVURLLCVecEnv
+from uav_urllc import ClairvoyantPolicy, GreedyChasePolicy, UAVURLLCConfig, UAVURLLCVecEnv, upper_bounds
 
 #: Anything with SB3's ``predict(observation, state, episode_start, deterministic)`` on the joint observation.
 Policy = Any
@@ -66,10 +66,11 @@ class RunBudget:
 
 
 class Reference(NamedTuple):
-    """A reference policy of a task: its label in the tables, and ``make(config, seed)`` returning it."""
+    """A reference policy of a task: its label in the tables, and ``make(config, seed, episodes)`` returning it for
+    the evaluation of the episodes seeded ``episodes`` (a ``range``; a clairvoyant reference plans them)."""
 
     label: str
-    make: Callable[[Any, int], Policy]
+    make: Callable[[Any, int, range], Policy]
 
 
 class Metric(NamedTuple):
@@ -122,6 +123,8 @@ class Task:
     :param seed_metrics: ``seeds.csv`` column -> summary key, after the return of each seed
     :param env_options: the env options a tuning study searches, with their choices (``env_kwargs`` the task's
         envs take: a ``gym.make`` keyword or a config field)
+    :param ceiling: ``ceiling(config, episodes)``: an exact upper bound of the mean return of the episodes seeded
+        ``episodes`` (a ``range``), shown as a row of the results tables (None: the task knows none)
     :param declares_shaping: whether its envs declare a ``shaping_potential`` (a study then searches potential
         shaping; elsewhere the reward transform would be refused)
     :param report: ``"module:function"`` drawing its own figures and tables, called as ``function(root, rows,
@@ -146,6 +149,7 @@ class Task:
     metrics: tuple[Metric, ...] = ()
     seed_metrics: Mapping[str, str] = dataclasses.field(default_factory=dict)
     env_options: Mapping[str, tuple[Any, ...]] = dataclasses.field(default_factory=dict)
+    ceiling: Callable[[Any, range], float] | None = None
     declares_shaping: bool = False
     report: str | None = None
 
@@ -244,8 +248,11 @@ def uav_task(env_id: str) -> Task:
         evaluate=_uav_evaluate,
         result_type=EvaluationResult,
         references={
-            "greedy": Reference("greedy chase", lambda config, seed: GreedyChasePolicy(config)),
-            "random": Reference("random", lambda config, seed: RandomPolicy(seed)),
+            "greedy": Reference("greedy chase", lambda config, seed, episodes: GreedyChasePolicy(config)),
+            "clairvoyant": Reference(
+                "clairvoyant planner", lambda config, seed, episodes: ClairvoyantPolicy(config, episodes)
+            ),
+            "random": Reference("random", lambda config, seed, episodes: RandomPolicy(seed)),
         },
         unit="episodes",
         budget=RunBudget(train=5000, eval_every=100, eval_episodes=20, final_episodes=100),
@@ -258,6 +265,7 @@ def uav_task(env_id: str) -> Task:
         metrics=UAV_METRICS,
         seed_metrics={"collisions": "collisions_per_episode"},
         env_options={"time_feature": (False, True), "shaping_separation": (0.0, 5.0)},
+        ceiling=lambda config, episodes: float(upper_bounds(config, episodes).mean()),
         declares_shaping=True,
         report="sb3_gaxnet.reproduce.reports:paper_report",
     )
@@ -301,7 +309,7 @@ def _joint_vec_env(env_id: str, n_envs: int, config: dict[str, Any], seed: int, 
     return VecMonitor(venv, filename=monitor_file)
 
 
-def _joint_random(env_id: str, config: dict[str, Any], seed: int) -> RandomPolicy:
+def _joint_random(env_id: str, config: dict[str, Any], seed: int, episodes: range) -> RandomPolicy:
     probe = gym.make(env_id, **config)
     try:
         return RandomPolicy(seed, n_actions=int(probe.action_space.nvec[0]))
@@ -380,7 +388,9 @@ for _env_id in uav_urllc.JOINT_ENV_IDS:
 register_task(
     joint_env_task(
         SIMPLE_SPREAD_ID,
-        references={"fixed_assignment": Reference("agent i to landmark i", lambda config, seed: FixedAssignmentPolicy())},
+        references={
+            "fixed_assignment": Reference("agent i to landmark i", lambda config, seed, episodes: FixedAssignmentPolicy())
+        },
         env_options=PETTINGZOO_OPTIONS,
     )
 )

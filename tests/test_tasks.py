@@ -59,7 +59,12 @@ def test_the_registered_tasks():
         TASKS
     )
     uav, spread, foraging = get_task("UAVURLLC-v0"), get_task(SIMPLE_SPREAD_ID), get_task(FORAGING_ID)
-    assert (uav.unit, uav.target, uav.budget.train, sorted(uav.references)) == ("episodes", 26.0, 5000, ["greedy", "random"])
+    assert (uav.unit, uav.target, uav.budget.train, sorted(uav.references)) == (
+        "episodes",
+        26.0,
+        5000,
+        ["clairvoyant", "greedy", "random"],
+    )
     assert uav.ppo is not None and uav.joint_steps(3, uav.make_config({})) == 60
     assert get_task("UAVURLLC6-v0").make_config({"time_feature": True}).n_uavs == 6
     assert (spread.unit, spread.target, spread.ppo, spread.budget.train) == ("steps", None, None, 200_000)
@@ -105,7 +110,7 @@ def test_the_fixed_assignment_reference_is_the_committed_script():
     script = importlib.util.module_from_spec(importlib.util.spec_from_file_location("references", path))
     script.__loader__.exec_module(script)
     task = get_task(SIMPLE_SPREAD_ID)
-    policy = task.references["fixed_assignment"].make(task.make_config({}), 0)
+    policy = task.references["fixed_assignment"].make(task.make_config({}), 0, range(FINAL_SEED, FINAL_SEED + 100))
     returns = task.evaluate(policy, 10, FINAL_SEED, task.make_config({})).returns
     np.testing.assert_array_equal(returns, task.evaluate(script.FixedAssignment(), 10, FINAL_SEED, {}).returns)
     assert -45 < returns.mean() < -30
@@ -248,3 +253,17 @@ def test_smoke_keeps_the_options_given_and_help_shows_the_defaults(capsys):
         with pytest.raises(SystemExit):
             cli.parse_args(["--help"], command)
         assert "(default: 0)" in capsys.readouterr().out  # --first-seed's
+
+
+def test_the_uav_tables_have_the_clairvoyant_planner_and_the_ceiling(tmp_path):
+    """The clairvoyant planner is a reference of the UAV task (it plans the final evaluation's episodes), and the
+    tables end with the task's exact upper bound on those episodes."""
+    specs = [RunSpec(learner, "paper", 0, 20, 10, 4, 4, str(tmp_path)) for learner in ("greedy", "clairvoyant")]
+    summaries = [run_one(spec) for spec in specs]
+    table = aggregate(specs, tmp_path / "paper" / "paper")
+    with open(tmp_path / "paper" / "paper" / "results.csv") as f:
+        rows = {row["learner"]: float(row["return"]) for row in csv.DictReader(f)}
+    ceiling = rows["ceiling (exact upper bound)"]
+    assert ceiling >= rows["clairvoyant planner"] >= ceiling - 1.0 and ceiling >= rows["greedy chase"]
+    assert rows["clairvoyant planner"] == pytest.approx(summaries[1]["return_mean"])
+    assert "| ceiling (exact upper bound) | - |" in table

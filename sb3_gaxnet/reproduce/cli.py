@@ -51,7 +51,7 @@ class Command:
 BENCHMARK = Command(
     "python -m sb3_gaxnet.reproduce",
     __doc__.split("\n\n")[0],
-    ("gaxnet", "attention", "qmix", "ps_ppo", "mappo", "greedy", "random"),
+    ("gaxnet", "attention", "qmix", "ps_ppo", "mappo", "greedy", "clairvoyant", "random"),
     ("paper",),
     DEFAULT_OUT,
 )

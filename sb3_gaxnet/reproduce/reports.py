@@ -31,7 +31,7 @@ from sb3_gaxnet.evaluation import EvaluationResult
 from sb3_gaxnet.reproduce import figures
 from sb3_gaxnet.reproduce.figures import PathLike
 from sb3_gaxnet.reproduce.learners import LABELS, is_trained, label_of
-from sb3_gaxnet.reproduce.runs import RunSpec
+from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec
 from sb3_gaxnet.reproduce.statistics import bootstrap_ci, time_to_target
 from sb3_gaxnet.tasks import Task
 
@@ -184,6 +184,11 @@ def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None)
             k = min(len(curve["returns"]) for curve in loaded)
             curves[name] = (loaded[0][axis][:k], np.array([curve["returns"][:k] for curve in loaded]))
         finals[name] = results[0]
+    if task.ceiling is not None and rows:  # (the bound of the final evaluation's episodes)
+        episodes = max(spec.final_episodes for spec in specs)
+        ceiling = task.ceiling(config, range(FINAL_SEED, FINAL_SEED + episodes))
+        rows.append({"learner": "ceiling (exact upper bound)", "seeds": "-", "return": (ceiling, ceiling, ceiling)})
+        references["ceiling"] = ceiling
     table = results_table(rows, _columns(task, target))
     (root / "results.md").write_text(table + "\n")
     write_csv(rows, root / "results.csv")

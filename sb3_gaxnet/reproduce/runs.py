@@ -240,7 +240,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         )
         policy = actor(model)
     else:
-        policy = task.references[spec.learner].make(config, spec.seed)
+        episodes = range(FINAL_SEED, FINAL_SEED + spec.final_episodes)
+        policy = task.references[spec.learner].make(config, spec.seed, episodes)
     result = task.evaluate(policy, spec.final_episodes, FINAL_SEED, config)
     extra = {"wall_time_s": time.time() - start, "learner": spec.learner, "seed": spec.seed, "identity": identity}
     return _save_result(spec.path, result, extra)
