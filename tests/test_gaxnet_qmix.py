@@ -11,9 +11,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_gaxnet  # noqa: F401
 from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.common.spaces import pair_transpose_index
 from sb3_gaxnet.common.value_cache import EpisodeValueCache
 from sb3_gaxnet.gaxnet_qmix.targets import td_lambda_targets
-from sb3_gaxnet.common.spaces import pair_transpose_index
 from sb3_gaxnet.gaxnet_qmix.type_aliases import AttentionState
 from uav_urllc import UAVURLLCVecEnv, make_uav_vec_env
 

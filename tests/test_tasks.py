@@ -3,7 +3,6 @@ RunSpec, run_one and tables; and the time-to-target functions on synthetic curve
 
 import csv
 import dataclasses
-import importlib.util
 import json
 import math
 import sys
@@ -103,20 +102,15 @@ def test_vdn_is_qmix_with_the_sum_mixer_on_every_task():
         assert qmix == vdn
 
 
-def test_the_fixed_assignment_reference_is_the_committed_script():
-    """MPE's scripted reference plays as docs/results/simple_spread/references.py's, which scored -36.6."""
+def test_the_fixed_assignment_reference_scores_the_committed_table():
+    """MPE's scripted reference (also docs/results/simple_spread/references.py's) on the 100 final episodes scores
+    the -36.6 of that folder's references.md."""
     pytest.importorskip("mpe2")
-    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "simple_spread" / "references.py"
-    script = importlib.util.module_from_spec(importlib.util.spec_from_file_location("references", path))
-    script.__loader__.exec_module(script)
+    table = (Path(__file__).resolve().parents[1] / "docs" / "results" / "simple_spread" / "references.md").read_text()
+    committed = float(table.split("| agent i drives to landmark i |")[1].split("|")[0])
     task = get_task(SIMPLE_SPREAD_ID)
     policy = task.references["fixed_assignment"].make(task.make_config({}), 0, range(FINAL_SEED, FINAL_SEED + 100))
-    returns = task.evaluate(policy, 10, FINAL_SEED, task.make_config({})).returns
-    np.testing.assert_array_equal(returns, task.evaluate(script.FixedAssignment(), 10, FINAL_SEED, {}).returns)
-    assert -45 < returns.mean() < -30
-
-
-# ------------------------------------------------------------------------------------------------ the one runner
+    assert round(task.evaluate(policy, 100, FINAL_SEED, task.make_config({})).returns.mean(), 1) == committed
 
 
 def test_the_uav_task_and_mpe_run_through_one_runner(tmp_path):

@@ -21,7 +21,6 @@ import sys
 
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
 from sb3_gaxnet.reproduce import cli
-from sb3_gaxnet.tasks import evaluate_returns  # noqa: F401  (docs/results/simple_spread/references.py imports it here)
 
 DEFAULT_ENV = SIMPLE_SPREAD_ID
 DEFAULT_OUT = "benchmark_runs_cooperative"
