@@ -2,9 +2,10 @@
 
 Potential-based shaping (Ng, Harada and Russell 1999) adds gamma Phi(s') - Phi(s) to the reward a
 learner trains on, which leaves the optimal policies unchanged. The task declares
-:class:`DistancePotential` as its faces' ``shaping_potential``; ``GAXNetQMIX(shaping_coef=c)`` uses it.
+:class:`DistancePotential` as its faces' ``shaping_potential``, which
+``GAXNetQMIX(reward_transforms={"potential_shaping": c})`` uses.
 :class:`CollisionCost` is the faces' ``training_cost``, the collisions of a state, which
-``GAXNetQMIX(cost_coef=k)`` charges k more times in training.
+``GAXNetQMIX(reward_transforms={"training_cost": k})`` charges k more times in training.
 """
 
 from __future__ import annotations

@@ -26,9 +26,8 @@ RULE = {
     "exploration_initial_eps": 0.3,
     "exploration_final_eps": 0.05,
     "exploration_fraction": 0.4,
-    "shaping_coef": 3.0,
+    "reward_transforms": {"potential_shaping": 3.0},  # shaping_coef 3 when the table was made
     "agent_td_coef": 0.0,  # the default then; QMIX's recommendation has 1 now
-    "prioritized_replay": False,
     "env_kwargs": {"time_feature": True, "shaping_separation": 5.0},
     "policy_kwargs": {"hidden_dim": 64, "last_action": True, "share_parameters": True},
 }
