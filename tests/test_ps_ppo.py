@@ -93,7 +93,7 @@ def test_supersuit_is_imported_lazily():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ONE_THREAD, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert 'pip install "sb3-gaxnet[baselines]"' in result.stdout
+    assert "pip install -c constraints.txt -e '.[baselines]' (from the checkout)" in result.stdout
 
 
 def test_flat_observations_equal_pettingzoo():

@@ -112,11 +112,11 @@ def test_no_env_gives_a_clear_error():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"gamma": 1.5}, r"gamma must be in \(0, 1\], got 1.5"),
-        ({"gamma": 0.0}, r"gamma must be in \(0, 1\], got 0.0"),
-        ({"exploration_initial_eps": 2}, r"exploration_initial_eps must be a probability in \[0, 1\], got 2"),
-        ({"exploration_final_eps": -0.1}, r"exploration_final_eps must be a probability in \[0, 1\], got -0.1"),
-        ({"exploration_fraction": 1.5}, r"exploration_fraction must be in \[0, 1\], got 1.5"),
+        ({"gamma": 1.5}, r"gamma must be a finite number in \(0, 1\], got 1.5"),
+        ({"gamma": 0.0}, r"gamma must be a finite number in \(0, 1\], got 0.0"),
+        ({"exploration_initial_eps": 2}, r"exploration_initial_eps must be a finite number in \[0, 1\], got 2"),
+        ({"exploration_final_eps": -0.1}, r"exploration_final_eps must be a finite number in \[0, 1\], got -0.1"),
+        ({"exploration_fraction": 1.5}, r"exploration_fraction must be a finite number in \[0, 1\], got 1.5"),
         ({"gradient_steps": 0}, r"gradient_steps must be >= 1, or -1 for as many as environment steps, got 0"),
         ({"gradient_steps": -2}, r"got -2"),
     ],
@@ -136,7 +136,7 @@ def test_a_replay_buffer_of_other_spaces_is_refused(tmp_path):
     four = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), **TINY)
     four.save_replay_buffer(tmp_path / "buffer")
     six = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0, n_uavs=6, init="perimeter"), **TINY)
-    with pytest.raises(ValueError, match=r"holds episodes of 4 agents .* this model has 6 agents"):
+    with pytest.raises(ValueError, match=r"does not fit this model .* holds episodes of 4 agents .*, not 6 agents"):
         six.load_replay_buffer(tmp_path / "buffer.pkl")
     four.load_replay_buffer(tmp_path / "buffer.pkl")
 
