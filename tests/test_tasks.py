@@ -17,7 +17,7 @@ from coop_env import DistinctChoiceEnv
 from sb3_gaxnet import PettingZooJointEnv
 from sb3_gaxnet.lbf import FORAGING_ID
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
-from sb3_gaxnet.reproduce.cli import smoke_overrides
+from sb3_gaxnet.reproduce import cli
 from sb3_gaxnet.reproduce.reports import aggregate
 from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, TrainingClock, run_one
 from sb3_gaxnet.reproduce.statistics import first_reach, settling_index, time_to_target
@@ -28,21 +28,9 @@ TOY_ID = "DistinctChoiceJoint-v0"
 
 def _smoke_spec(learner, variant, out, seed=0):
     """The run ``--smoke`` makes of ``learner`` on ``variant`` (budgets in the task's unit)."""
-    task = get_task(RunSpec(learner, variant, seed, 1, 1, 1, 1, str(out)).env_id)
-    budget = task.smoke
-    overrides = smoke_overrides(learner, task)
-    return RunSpec(
-        learner,
-        variant,
-        seed,
-        budget.train,
-        budget.eval_every,
-        budget.eval_episodes,
-        budget.final_episodes,
-        str(out),
-        "paper",
-        overrides,
-    )
+    args = ["--smoke", "--learners", learner, "--variants", variant, "--first-seed", str(seed), "--seeds", "1"]
+    (spec,) = cli.specs_of(cli.parse_args([*args, "--out", str(out)]))
+    return spec
 
 
 def _csv_rows(path):
@@ -235,7 +223,7 @@ def test_the_training_clock_leaves_out_evaluations():
 
 
 def test_smoke_keeps_the_options_given_and_help_shows_the_defaults(capsys):
-    from sb3_gaxnet.reproduce import cli, cooperative
+    from sb3_gaxnet.reproduce import cooperative
 
     assert cli.parse_args(["--smoke"]).seeds == cli.SMOKE_SEEDS and cli.parse_args([]).seeds == 5
     args = cli.parse_args(["--smoke", "--seeds", "3", "--episodes", "7", "--final-episodes", "5"])
