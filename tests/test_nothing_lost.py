@@ -34,7 +34,7 @@ def _save_repeatedly(path: str, marker: bytes, times: int) -> None:
 
 def test_two_processes_saving_one_path_each_replace_it_whole(tmp_path):
     path = str(tmp_path / "model.bin")
-    context = multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("fork")  # (spawn would import torch again in each)
     workers = [context.Process(target=_save_repeatedly, args=(path, marker, 30)) for marker in (b"a", b"b")]
     for worker in workers:
         worker.start()
