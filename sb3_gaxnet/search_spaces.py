@@ -204,6 +204,75 @@ PPO_DEFAULTS = {
 }
 
 
+#: ``--space``: ``full`` searches the whole learning rule (:func:`sample_hyperparams`, :func:`sample_ppo_hyperparams`);
+#: ``cost`` keeps a recommended rule and searches what an iteration costs (:func:`sample_cost_hyperparams`).
+SPACES = ("full", "cost")
+
+
+def sample_cost_hyperparams(trial, base: dict[str, Any]) -> dict[str, Any]:
+    """The cost space of a value learner: its recommended configuration ``base`` (Zoo-style hyperparameters, such as
+    ``zoo_configs/gaxnet_qmix_tuned.yml``'s entry) with its learning rule kept (targets, replay, shaping, exploration,
+    env options) and what sets the work per unit of learning searched, for a study of the time to a target
+    (``--objective time-to-target``):
+
+    ============================  =====================================================================
+    trial parameter               range (what it sets)
+    ============================  =====================================================================
+    ``n_envs``                    8, 16, 32: episodes collected per iteration
+    ``updates_per_episode``       0.125, 0.25, 0.5, 1: ``gradient_steps = updates_per_episode * n_envs``
+    ``batch_size``                16, 32, 64 episodes
+    ``hidden_dim``                32, 64: the encoder and recurrent width
+    ``attention_dim``             16, 32: the query/key/value width (attention policies only)
+    ``learning_rate``             1e-3 to 6e-3, log-uniform, with ``base``'s schedule (constant or ``lin_``)
+    ``target_update_interval``    a hard copy every 50, 100 or 200 episodes
+    ============================  =====================================================================
+
+    :return: ``base`` with these replaced (and without its ``n_timesteps``: the budget is the study's)
+    """
+    n_envs = trial.suggest_categorical("n_envs", [8, 16, 32])
+    updates = trial.suggest_categorical("updates_per_episode", [0.125, 0.25, 0.5])
+    policy_kwargs = {**base.get("policy_kwargs", {}), "hidden_dim": trial.suggest_categorical("hidden_dim", [32, 64])}
+    if "attention_dim" in policy_kwargs or base.get("policy") in ("GAXNetPolicy", "AttentionPolicy"):
+        policy_kwargs["attention_dim"] = trial.suggest_categorical("attention_dim", [16, 32])
+    learning_rate = trial.suggest_float("learning_rate", 1e-3, 6e-3, log=True)
+    decays = isinstance(base.get("learning_rate"), str) and base["learning_rate"].startswith("lin_")
+    params = {key: value for key, value in base.items() if key != "n_timesteps"}
+    return {
+        **params,
+        "n_envs": n_envs,
+        "gradient_steps": max(1, round(updates * n_envs)),
+        "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64]),
+        "learning_rate": f"lin_{learning_rate!r}" if decays else learning_rate,
+        "tau": 1.0,
+        "target_update_interval": trial.suggest_categorical("target_update_interval", [50, 100, 200]),
+        "policy_kwargs": policy_kwargs,
+    }
+
+
+#: Trial parameters a new cost study starts from: the recommended rule at a quarter of its updates per episode, and a
+#: cheaper point (more envs, fewer and smaller updates).
+COST_STARTS = [
+    {
+        "n_envs": 8,
+        "updates_per_episode": 0.5,
+        "batch_size": 64,
+        "hidden_dim": 64,
+        "attention_dim": 32,
+        "learning_rate": 0.0020857392134670644,
+        "target_update_interval": 100,
+    },
+    {
+        "n_envs": 16,
+        "updates_per_episode": 0.25,
+        "batch_size": 32,
+        "hidden_dim": 64,
+        "attention_dim": 32,
+        "learning_rate": 0.003,
+        "target_update_interval": 100,
+    },
+]
+
+
 def trial_hyperparams(
     learner: str, trial, policy: str, env_options: dict[str, tuple] | None = None, shaping: bool = True
 ) -> dict[str, Any]:
@@ -214,6 +283,8 @@ def trial_hyperparams(
     return {"policy": policy, **sample_hyperparams(trial, env_options=env_options, shaping=shaping)}
 
 
-def enqueued_trials(learner: str) -> list[dict[str, Any]]:
-    """The configurations a new study of ``learner`` starts with (the known settings, so TPE starts from them)."""
+def enqueued_trials(learner: str, space: str = "full") -> list[dict[str, Any]]:
+    """The configurations a new study of ``learner`` over ``space`` starts with (known settings, so TPE starts there)."""
+    if space == "cost":
+        return [dict(start) for start in COST_STARTS]
     return [PPO_DEFAULTS] if learner in PPO_LEARNERS else [HAND_TUNED, TIME_AWARE]

@@ -22,12 +22,14 @@ configuration (as ``best.json`` and as a Zoo file).
 
 ``--env`` tunes on any task of :mod:`sb3_gaxnet.tasks` (its budget unit, Zoo entries and env options);
 ``--objective time-to-target`` scores the final return and the training seconds to ``--target`` (two objectives,
-a Pareto front; ``docs/tuning.rst``).
+a Pareto front; ``docs/tuning.rst``); ``--space cost`` keeps the learner's recommended rule and searches what an
+iteration costs (updates per episode, batch size, n_envs, network widths, learning rate, target schedule).
 
     python -m sb3_gaxnet.tune --learner gaxnet --trials 12 --seeds 3 --episodes 2500 --workers 2
     python -m sb3_gaxnet.tune --learner gaxnet --report
     python -m sb3_gaxnet.tune --learner qmix --env MPESimpleSpread-v4 --steps 200000
     python -m sb3_gaxnet.tune --learner gaxnet --objective time-to-target --target 26
+    python -m sb3_gaxnet.tune --learner gaxnet --space cost --objective time-to-target --episodes 5000 --eval-every 100
 """
 
 from __future__ import annotations
@@ -45,7 +47,14 @@ import numpy as np
 
 from sb3_gaxnet.reproduce.learners import TRAINED
 from sb3_gaxnet.reproduce.seeds import Budget, train_seeds
-from sb3_gaxnet.search_spaces import ADDED_PARAMETERS, PPO_LEARNERS, enqueued_trials, trial_hyperparams
+from sb3_gaxnet.search_spaces import (
+    ADDED_PARAMETERS,
+    PPO_LEARNERS,
+    SPACES,
+    enqueued_trials,
+    sample_cost_hyperparams,
+    trial_hyperparams,
+)
 from sb3_gaxnet.studies import retry_stale_trials, sampler_seed, storage_argument, storage_of
 from sb3_gaxnet.tasks import TASKS, get_task
 
@@ -55,14 +64,19 @@ LEARNERS = TRAINED
 DEFAULT_OUT = "tuning_runs"
 
 
-def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0") -> dict[str, Any]:
-    """The Zoo-style hyperparameters a trial draws for ``learner`` on ``env_id``'s task, with its policy: the override
-    of :data:`LEARNERS`, else its Zoo file's (``MlpPolicy``, ``StateCriticPolicy``); the task's env options and
-    whether it declares a shaping potential shape the space (:mod:`sb3_gaxnet.tasks`)."""
+def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0", space: str = "full") -> dict[str, Any]:
+    """The Zoo-style hyperparameters a trial draws for ``learner`` on ``env_id``'s task from ``space``
+    (:data:`~sb3_gaxnet.search_spaces.SPACES`), with its policy: the override of :data:`LEARNERS`, else its Zoo
+    file's (``MlpPolicy``, ``StateCriticPolicy``). ``full``: the task's env options and whether it declares a shaping
+    potential shape the space (:mod:`sb3_gaxnet.tasks`); ``cost``: the learner's recommended entry
+    (``zoo_configs/<algo>_tuned.yml``) is the base whose cost is searched."""
     from sb3_gaxnet.zoo import load_hyperparams
 
     zoo_file, policy = LEARNERS[learner]
     task = get_task(env_id)
+    if space == "cost":
+        base = load_hyperparams(f"{zoo_file}_tuned", env_id, fallback=task.zoo_fallback)
+        return sample_cost_hyperparams(trial, {**base, "policy": policy or base["policy"]})
     policy = policy or load_hyperparams(zoo_file, env_id, fallback=task.zoo_fallback)["policy"]
     return trial_hyperparams(learner, trial, policy, dict(task.env_options), task.declares_shaping)
 
@@ -73,15 +87,18 @@ def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0") -> dic
 OBJECTIVES = ("final", "time-to-target")
 
 
-def objective(trial, learner: str, budget: Budget, population: bool = False, timed: bool = False) -> float | tuple:
+def objective(
+    trial, learner: str, budget: Budget, population: bool = False, timed: bool = False, space: str = "full"
+) -> float | tuple:
     """What a trial scores (:data:`OBJECTIVES`; ``timed``: the two objectives of ``time-to-target``), training its
-    configuration on the budget's seeds (``population``: see :func:`~sb3_gaxnet.reproduce.seeds.train_seeds`)."""
+    configuration from ``space`` on the budget's seeds (``population``: see
+    :func:`~sb3_gaxnet.reproduce.seeds.train_seeds`)."""
     import optuna
 
     from sb3_gaxnet.reproduce.statistics import iqm
 
     task = get_task(budget.env_id)
-    params = learner_hyperparams(learner, trial, budget.env_id)
+    params = learner_hyperparams(learner, trial, budget.env_id, space)
 
     def report(step: int, value: float) -> None:
         trial.report(value, step)
@@ -116,11 +133,12 @@ def open_study(args: argparse.Namespace):
 
 
 def study_name(args: argparse.Namespace) -> str:
-    """``--study-name``, else the learner's name, with the env id off the UAV task and ``_time`` for time to target."""
+    """``--study-name``, else the learner's name, with the env id off the UAV task, ``_cost`` for the cost space and
+    ``_time`` for time to target."""
     if args.study_name:
         return args.study_name
     name = args.learner if args.env == "UAVURLLC-v0" else f"{args.learner}_{args.env}"
-    return name + ("_time" if args.objective == "time-to-target" else "")
+    return name + ("_cost" if args.space == "cost" else "") + ("_time" if args.objective == "time-to-target" else "")
 
 
 def _budget(args: argparse.Namespace) -> Budget:
@@ -141,7 +159,9 @@ def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
         args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
     study.optimize(
-        lambda trial: objective(trial, args.learner, _budget(args), args.population, args.objective == "time-to-target"),
+        lambda trial: objective(
+            trial, args.learner, _budget(args), args.population, args.objective == "time-to-target", args.space
+        ),
         n_trials=n_trials,
         callbacks=[enough],
     )
@@ -161,7 +181,7 @@ def run(args: argparse.Namespace) -> None:
     if stale := retry_stale_trials(study):
         print(f"study {study.study_name}: trials {stale} were left running by killed workers; they run again", flush=True)
     if not study.trials and not args.no_enqueue:
-        for params in enqueued_trials(args.learner):
+        for params in enqueued_trials(args.learner, args.space):
             study.enqueue_trial(params)
     remaining = max(0, args.trials - _finished(study))
     shares = [remaining // args.workers + (i < remaining % args.workers) for i in range(args.workers)]
@@ -238,7 +258,7 @@ def write_report(args: argparse.Namespace) -> Path:
         matplotlib.pyplot.close(axes.figure)
     if chosen is not None:
         fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **chosen.params})
-        params = learner_hyperparams(args.learner, fixed, args.env)  # the arguments it stands for
+        params = learner_hyperparams(args.learner, fixed, args.env, args.space)  # the arguments it stands for
         data = {"number": chosen.number, "score": chosen.values, "params": chosen.params, **chosen.user_attrs}
         (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
         (folder / "zoo.yml").write_text(zoo_file(args, chosen.number, params, chosen.user_attrs.get("budget")))
@@ -256,6 +276,8 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], budg
     task = get_task(args.env)
     zoo_algo = LEARNERS[args.learner][0]
     params = dict(params)
+    if isinstance(params.get("train_freq"), tuple):  # a cost study's base entry, as load_hyperparams reads it
+        params["train_freq"] = list(params["train_freq"])
     config = task.make_config(params.get("env_kwargs") or {})
     n_timesteps = task.joint_steps(task.budget.train, config)
     if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: N per step
@@ -298,6 +320,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--env", choices=list(TASKS), default="UAVURLLC-v0", metavar="ID", help="the task (sb3_gaxnet.tasks)")
     parser.add_argument(
         "--objective", choices=OBJECTIVES, default="final", help="final return, or final return and seconds to --target"
+    )
+    parser.add_argument(
+        "--space", choices=SPACES, default="full", help="full: the learning rule; cost: the work per unit of learning"
     )
     parser.add_argument("--target", type=float, help="the return timed by --objective time-to-target (None: the task's)")
     parser.add_argument("--min-final", type=float, help="the final return the reported trial needs (None: --target)")
@@ -342,6 +367,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.min_final = -math.inf
     if args.learner in PPO_LEARNERS and task.ppo is None:
         parser.error(f"{args.learner} cannot run on {args.env}: its task has no PPO face")
+    if args.space == "cost" and args.learner in PPO_LEARNERS:
+        parser.error(f"--space cost searches a value learner's recommended rule (gaxnet, attention, qmix), not {args.learner}")
     if args.population and args.learner in PPO_LEARNERS:
         parser.error(f"--population trains a value learner (gaxnet, attention, qmix), not {args.learner}")
     for name in ("trials", "seeds", "episodes", "steps", "eval_every", "eval_episodes", "final_episodes", "workers"):

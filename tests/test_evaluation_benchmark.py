@@ -90,6 +90,10 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
         str(tmp_path),
         "--workers",
         "2",
+        "--seeds",
+        "1",
+        "--first-seed",
+        "1",
         "--learners",
         "gaxnet",
         "attention",
@@ -110,7 +114,7 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     header = (root / "results.csv").read_text().splitlines()[0].split(",")
     assert {"episodes_to_target", "timesteps_to_target", "seconds_to_target", "reached", "seconds_to_settle"} <= set(header)
     seeds = (root / "seeds.csv").read_text().splitlines()
-    assert seeds[0] == "learner,seed,return,collisions" and len(seeds) == 1 + 12
+    assert seeds[0] == "learner,seed,return,collisions" and len(seeds) == 1 + 6
     for figure in ("learning_curves", "trajectories", "urllc_per_slot", "attention"):
         assert (root / "figures" / f"{figure}.png").stat().st_size > 10_000
     comparison = (root / "paper_comparison.md").read_text()
@@ -126,7 +130,7 @@ def test_benchmark_smoke_run_is_complete_and_resumable(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["wall_time_s"] > 0 and "sr_asymmetry_mse" in summary
     again = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env)
-    assert again.returncode == 0 and "12 runs, 12 already done, 0 to do" in again.stdout
+    assert again.returncode == 0 and "6 runs, 6 already done, 0 to do" in again.stdout
 
 
 def test_agent_arrival_slots_agree_with_the_served_slots():

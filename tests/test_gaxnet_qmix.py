@@ -350,6 +350,8 @@ UNROLLED_NETWORKS = [
     ("RNNPolicy", {}),
     ("RNNPolicy", {"share_parameters": True, "last_action": False}),
     ("GAXNetPolicy", {"dueling": True}),
+    ("GAXNetPolicy", {"message_range": "unlimited"}),
+    ("GAXNetPolicy", {"message_range": "unlimited", "sr_mode": "pairwise", "share_parameters": True}),
     ("RNNPolicy", {"dueling": True, "share_parameters": True}),
 ]
 
@@ -422,6 +424,30 @@ def test_sr_exchange_passes_m_previous_weight_to_n_only():
             changed = (q - base).abs().amax(dim=-1)[0] > 1e-7
             expected = [agent == n and n != 2 for agent in range(4)]
             assert changed.tolist() == expected, (m, n, changed)
+
+
+def test_unlimited_messages_reach_agents_out_of_view():
+    """``message_range="unlimited"``: what m sent n changes n's utility (alone) even where n does not observe m, and the
+    SR of an unobserved pair is kept; the default range drops it (the test above)."""
+    model = _small_model("GAXNetPolicy", policy_kwargs={"message_range": "unlimited"})
+    net = model.q_net
+    venv = UAVURLLCVecEnv(1, init="random")
+    venv.seed(0)
+    obs_tensor, _ = model.policy.obs_to_tensor(venv.reset())
+    obs_tensor["observable"][:] = 0.0  # nobody observes anybody
+    z, w_bar = th.randn(1, 4, 64), th.rand(1, 4, 3)
+    with th.no_grad():
+        base, state, extras = net(obs_tensor, AttentionState(z, w_bar))
+        assert (extras["sr"] != 0).all() and (extras["attention"] == 0).all()
+        for m, n in [(0, 1), (3, 0), (1, 2)]:
+            bumped = w_bar.clone()
+            bumped[0, m, n if n < m else n - 1] += 0.5
+            q, _, _ = net(obs_tensor, AttentionState(z, bumped))
+            assert ((q - base).abs().amax(dim=-1)[0] > 1e-7).tolist() == [agent == n for agent in range(4)], (m, n)
+    with pytest.raises(ValueError, match="message_range must be one of"):
+        _small_model("GAXNetPolicy", policy_kwargs={"message_range": "everywhere"})
+    with pytest.raises(ValueError, match="needs the SR exchange"):
+        _small_model("AttentionPolicy", policy_kwargs={"message_range": "unlimited"})
 
 
 def test_sr_weights_are_zero_for_unobservable_pairs():

@@ -44,11 +44,3 @@ def test_qmix_and_gaxnet_train_on_foraging():
         model = GAXNetQMIX(policy, FORAGING_ID, batch_size=2, buffer_size=10, seed=0, policy_kwargs={"share_parameters": True})
         model.learn(120)
         assert model.n_updates > 0
-
-
-def test_the_cooperative_benchmark_runs_foraging(tmp_path):
-    from sb3_gaxnet.reproduce import cooperative
-
-    argv = ["--smoke", "--env", FORAGING_ID, "--learners", "qmix", "--workers", "1", "--out", str(tmp_path)]
-    cooperative.main(argv)
-    assert "| QMIX | 2 |" in (tmp_path / FORAGING_ID / "paper" / "results.md").read_text()

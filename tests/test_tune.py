@@ -8,6 +8,7 @@ import sys
 
 import optuna
 import pytest
+import yaml
 
 from sb3_gaxnet import search_spaces, studies, tune
 from sb3_gaxnet.reproduce.runs import FINAL_SEED
@@ -257,3 +258,27 @@ def test_the_tuner_on_a_task_other_than_the_uav_task(tmp_path):
     assert (
         "MPESimpleSpread-v4:" in (folder / "zoo.yml").read_text() and "100 steps per seed" in (folder / "zoo.yml").read_text()
     )
+
+
+def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
+    """``--space cost``: the learner's recommended entry with only the work per unit of learning searched, in a study
+    of two trials whose Zoo file is that entry again with the chosen cost."""
+    from sb3_gaxnet.zoo import load_hyperparams
+
+    recommended = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
+    start = search_spaces.COST_STARTS[1]
+    params = tune.learner_hyperparams("gaxnet", optuna.trial.FixedTrial(start), space="cost")
+    assert params["gradient_steps"] == 4 and params["n_envs"] == 16 and params["batch_size"] == 32
+    assert params["learning_rate"] == "lin_0.003" and params["target_update_interval"] == 100
+    rule = ("gamma", "td_lambda", "reward_transforms", "replay_buffer_class", "env_kwargs", "agent_td_coef", "mixer")
+    assert {key: params[key] for key in rule} == {key: recommended[key] for key in rule}
+    assert params["policy_kwargs"] == {**recommended["policy_kwargs"], "hidden_dim": 64, "attention_dim": 32}
+    qmix = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial(start), space="cost")
+    assert qmix["policy"] == "RNNPolicy" and "attention_dim" not in qmix["policy_kwargs"]
+    with pytest.raises(SystemExit):
+        tune.parse_args(["--learner", "ps_ppo", "--space", "cost"])
+
+    tune.main([*_quick(tmp_path, "--trials", "2", "--space", "cost", "--objective", "time-to-target", "--target", "-1000")])
+    zoo = (tmp_path / "qmix_cost_time" / "zoo.yml").read_text()
+    entry = next(iter(yaml.safe_load(zoo).values()))
+    assert entry["gamma"] == load_hyperparams("qmix_tuned", "UAVURLLC-v0")["gamma"] and entry["train_freq"] == [1, "episode"]

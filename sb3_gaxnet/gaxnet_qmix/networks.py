@@ -32,6 +32,9 @@ def masked_softmax(logits: th.Tensor, mask: th.Tensor) -> th.Tensor:
     return weights * (mask > 0)
 
 
+#: ``message_range`` of :class:`AttentionQNetwork`: messages within the observation radius, or all of them.
+MESSAGE_RANGES = ("observation", "unlimited")
+
 #: The observation keys the networks read; each is laid out (B, [T,] N, ...).
 NETWORK_KEYS = ("own", "others", "observable")
 
@@ -142,7 +145,8 @@ class AttentionQNetwork(MultiAgentQNetwork):
     2. q_n = l_q(h_own), k_{n,m} = l_k(h_{n,m}), v_{n,m} = l_v(h_{n,m});
     3. w_{n,m} = softmax over observable m of q_n . k_{n,m} / sqrt(J2);
     4. with ``exchange``: r_{n,m} = e_{n,m} wbar^{t-1}_{m,n} (what m sent n) and
-       wbar_n = GRUCell_n(input w_n, hidden r_n), zero where e = 0; without: wbar = w;
+       wbar_n = GRUCell_n(input w_n, hidden r_n), zero where e = 0; without: wbar = w
+       (with ``message_range="unlimited"`` neither mask: r_{n,m} = wbar^{t-1}_{m,n} whatever e_{n,m});
     5. c_n = sum_m wbar_{n,m} v_{n,m}; z_n = GRUCell(concat(h_own, c_n), z_n); Q_n = f_out(z_n).
 
     :param hidden_dim: J1, the encoder and recurrent width (64)
@@ -151,6 +155,9 @@ class AttentionQNetwork(MultiAgentQNetwork):
     :param sr_mode: ``"vector"`` (the paper's GRUCell over the N-1 weights of an agent) or
         ``"pairwise"`` (one scalar GRUCell shared by all pairs; works for any N)
     :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper)
+    :param message_range: which sent SRs arrive: ``"observation"`` (m's message reaches n only while n observes m,
+        and wbar_{n,m} is zero where n does not) or ``"unlimited"`` (every message arrives whatever the distance, as
+        over the paper's channel; wbar_{n,m} is kept for an unobserved m, whose value v_{n,m} is that of an empty pair)
     :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``);
         with ``share_parameters=True, agent_id=False`` and ``sr_mode="pairwise"`` (or no exchange)
         no weight depends on N, and a policy trained with N agents runs with any other N
@@ -166,6 +173,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         attention_dim: int = 32,
         exchange: bool = True,
         sr_mode: str = "vector",
+        message_range: str = "observation",
         agent_id: bool | None = None,
         dueling: bool = False,
     ) -> None:
@@ -174,9 +182,14 @@ class AttentionQNetwork(MultiAgentQNetwork):
             raise ValueError(f"attention policies need at least 2 agents, got {joint.n_agents}; use RNNPolicy")
         if sr_mode not in ("vector", "pairwise"):
             raise ValueError(f"sr_mode must be 'vector' or 'pairwise', got {sr_mode!r}")
+        if message_range not in MESSAGE_RANGES:
+            raise ValueError(f"message_range must be one of {MESSAGE_RANGES}, got {message_range!r}")
+        if message_range != "observation" and not exchange:
+            raise ValueError(f"message_range={message_range!r} needs the SR exchange (GAXNetPolicy): nothing is sent")
         n, share = joint.n_agents, share_parameters
         own_in = joint.own_dim + self.id_dim
         self.exchange, self.sr_mode, self.attention_dim = exchange, sr_mode, attention_dim
+        self.message_range = message_range
         self.message_dim = 1 if exchange else 0
         self.f_own = AgentLinear(n, own_in, hidden_dim, share)
         self.f_oth = AgentLinear(n, own_in + joint.pair_dim + 1, hidden_dim, share)
@@ -229,12 +242,14 @@ class AttentionQNetwork(MultiAgentQNetwork):
 
     def _sr_step(self, sr_gates: th.Tensor, observable: th.Tensor, received: th.Tensor) -> th.Tensor:
         """Step 4 of one slot, agent-major ``(n, B, N-1)``: wbar_n = GRUCell_n(input w_n, hidden r_n), zero
-        where e = 0, from the SR cell's input gates (of w) and what each other agent sent at t - 1."""
-        incoming = observable * received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
+        where e = 0 (within the observation ``message_range``), from the SR cell's input gates (of w) and what each
+        other agent sent at t - 1."""
+        in_view = self.message_range == "observation"
+        incoming = observable * received if in_view else received  # r_{n,m} = e_{n,m} wbar^{t-1}_{m,n}
         if self.sr_mode == "pairwise":
             incoming = incoming.unsqueeze(-1)
-        sr = gru_update(sr_gates, self.sr_encoder.hidden_linear(incoming), incoming)
-        return sr.reshape(observable.shape) * observable
+        sr = gru_update(sr_gates, self.sr_encoder.hidden_linear(incoming), incoming).reshape(observable.shape)
+        return sr * observable if in_view else sr
 
     def _sr_gates(self, weights: th.Tensor) -> th.Tensor:
         return self.sr_encoder.input_linear(weights if self.sr_mode == "vector" else weights.unsqueeze(-1))

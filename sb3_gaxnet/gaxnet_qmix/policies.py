@@ -229,7 +229,8 @@ class GAXNetPolicy(MultiAgentQPolicy):
     """GAXNet: attention over neighbours with semantic-representation exchange (the paper's model).
 
     ``policy_kwargs``: ``hidden_dim`` (J1 = 64), ``attention_dim`` (J2 = 32), ``sr_mode``
-    (``"vector"``, the paper's, or ``"pairwise"``), ``share_parameters``.
+    (``"vector"``, the paper's, or ``"pairwise"``), ``message_range`` (``"observation"``, or ``"unlimited"``: every
+    message arrives whatever the distance), ``share_parameters``.
     """
 
     network_class = AttentionQNetwork

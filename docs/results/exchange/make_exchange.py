@@ -1,0 +1,173 @@
+"""The exchange study: where does exchanging attention weights pay? GAXNet (messages delivered whatever the distance,
+``message_range="unlimited"``), attention without exchange and QMIX, with the recommended rule, on 4 and 6 UAVs, with
+the observation radius at its default (L / 2 = 1875 m), a half and about a third of it; each cell's greedy chase and
+exact ceiling (``uav_urllc.upper_bounds``, the mean on the final evaluation's episodes) beside them.
+
+It trains the runs it lacks (``--workers`` processes; resumable: a finished run is skipped), then writes
+``results.csv`` (``n_uavs, observation_radius, learner, seeds, return, return_low, return_high, collisions``: the IQM
+over seeds of each seed's final return with its 95 % bootstrap interval, and the mean collisions per episode),
+``gains.csv`` (GAXNet minus attention per cell: the mean over seeds of the paired difference, same seeds, with its
+interval) and ``exchange.png``. Runs go to ``--runs``, tables to ``--out``; both default outside ``docs/``.
+
+Run from the repository root:
+python docs/results/exchange/make_exchange.py --runs benchmark_runs_exchange --out docs/results/exchange
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import functools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sb3_gaxnet.reproduce.cli import run_all
+from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, check_done, env_id_of, run_one
+from sb3_gaxnet.reproduce.statistics import bootstrap_ci, iqm
+from sb3_gaxnet.tasks import get_task
+from uav_urllc import GreedyChasePolicy, upper_bounds
+
+RADII = (1875.0, 938.0, 563.0)
+VARIANTS = {4: "paper", 6: "uav6"}
+LEARNERS = {"gaxnet": "GAXNet (unlimited messages)", "attention": "Attention (no exchange)", "qmix": "QMIX"}
+FINAL_EPISODES = 100
+
+
+def spec_of(args: argparse.Namespace, n_uavs: int, radius: float, learner: str, seed: int) -> RunSpec:
+    """One run of the study: the recommended entry with the cell's observation radius (and GAXNet's messages unlimited)."""
+    out = f"{args.runs}/radius_{radius:g}"
+    plain = RunSpec(learner, VARIANTS[n_uavs], seed, args.episodes, args.eval_every, 20, FINAL_EPISODES, out, args.hparams)
+    params = plain.hyperparams()
+    overrides = {"env_kwargs": {**(params.get("env_kwargs") or {}), "observation_radius": radius}}
+    if learner == "gaxnet":
+        overrides["policy_kwargs"] = {**params.get("policy_kwargs", {}), "message_range": "unlimited"}
+    return RunSpec(**{**plain.__dict__, "overrides": tuple(overrides.items())})
+
+
+def cells(args: argparse.Namespace):
+    for n_uavs in args.n_uavs:
+        for radius in RADII:
+            yield n_uavs, radius
+
+
+@functools.cache
+def ceiling(n_uavs: int) -> float:
+    """The mean exact upper bound on the final evaluation's episodes: each UAV's best plan alone, which no radius changes."""
+    config = get_task(env_id_of(VARIANTS[n_uavs])).make_config({})
+    return float(upper_bounds(config, range(FINAL_SEED, FINAL_SEED + FINAL_EPISODES)).mean())
+
+
+def references(n_uavs: int, radius: float) -> dict[str, tuple[float, float]]:
+    """The greedy chase's and the ceiling's mean return (and collisions per episode) on the final evaluation's episodes."""
+    task = get_task(env_id_of(VARIANTS[n_uavs]))
+    config = task.make_config({"observation_radius": radius})
+    greedy = task.evaluate(GreedyChasePolicy(config), FINAL_EPISODES, FINAL_SEED, config)
+    return {
+        "greedy chase": (float(greedy.returns.mean()), float(greedy.collisions.sum(axis=1).mean())),
+        "ceiling": (ceiling(n_uavs), 0.0),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    parser.add_argument("--runs", default="exchange_runs", help="folder of the runs")
+    parser.add_argument("--out", type=Path, default=Path("exchange_out"), help="folder of the tables and the figure")
+    parser.add_argument("--hparams", default="tuned", choices=("tuned", "fast"), help="the recommended entry used")
+    parser.add_argument("--episodes", type=int, default=5000, help="training episodes per run")
+    parser.add_argument("--eval-every", type=int, default=500, help="episodes between greedy evaluations")
+    parser.add_argument("--seeds", type=int, default=3, help="seeds 0 .. n-1")
+    parser.add_argument("--n-uavs", type=int, nargs="+", default=[4, 6], choices=sorted(VARIANTS))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--aggregate-only", action="store_true", help="only tabulate the finished runs")
+    args = parser.parse_args()
+
+    specs = {
+        (n, radius, learner, seed): spec_of(args, n, radius, learner, seed)
+        for n, radius in cells(args)
+        for learner in LEARNERS
+        for seed in range(args.seeds)
+    }
+    if not args.aggregate_only:  # the slowest cells first: six UAVs, GAXNet
+        todo = sorted(
+            (spec for spec in specs.values() if not check_done(spec)), key=lambda s: (s.variant != "uav6", s.learner)
+        )
+        print(f"{len(todo)} of {len(specs)} runs to train", flush=True)
+        run_all(todo, args.workers, run_one)
+
+    rows, gains = [], []
+    for n, radius in cells(args):
+        finals: dict[str, dict[int, tuple[float, float]]] = {}
+        for learner in LEARNERS:
+            for seed in range(args.seeds):
+                spec = specs[n, radius, learner, seed]
+                if check_done(spec):
+                    summary = json.loads((spec.path / "summary.json").read_text())
+                    finals.setdefault(learner, {})[seed] = (summary["return_mean"], summary["collisions_per_episode"])
+            done = finals.get(learner, {})
+            if done:
+                returns = [value for value, _ in done.values()]
+                _, low, high = bootstrap_ci(returns)
+                collisions = float(np.mean([value for _, value in done.values()]))
+                rows.append([n, radius, LEARNERS[learner], len(done), iqm(returns), low, high, collisions])
+        for label, (value, collisions) in references(n, radius).items():
+            rows.append([n, radius, label, "-", value, value, value, collisions])
+        paired = sorted(set(finals.get("gaxnet", {})) & set(finals.get("attention", {})))
+        if paired:
+            differences = [finals["gaxnet"][seed][0] - finals["attention"][seed][0] for seed in paired]
+            gains.append([n, radius, len(paired), *bootstrap_ci(differences, np.mean)])
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    header = ["n_uavs", "observation_radius", "learner", "seeds", "return", "return_low", "return_high", "collisions"]
+    write_csv(args.out / "results.csv", header, rows)
+    write_csv(args.out / "gains.csv", ["n_uavs", "observation_radius", "seeds", "gain", "gain_low", "gain_high"], gains)
+    plot(rows, args.out / "exchange.png", args)
+    print("| N | radius (m) | learner | seeds | return [95 % CI] | collisions |\n| --- | --- | --- | --- | --- | --- |")
+    for n, radius, label, seeds, value, low, high, collisions in rows:
+        print(f"| {n} | {radius:g} | {label} | {seeds} | {value:.2f} [{low:.2f}, {high:.2f}] | {collisions:.2f} |")
+    print("\n| N | radius (m) | seeds | gain of exchange [95 % CI] |\n| --- | --- | --- | --- |")
+    for n, radius, seeds, gain, low, high in gains:
+        print(f"| {n} | {radius:g} | {seeds} | {gain:+.2f} [{low:+.2f}, {high:+.2f}] |")
+    print(f"wrote {args.out}")
+
+
+def write_csv(path: Path, header: list[str], rows: list[list]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(header)
+        writer.writerows(rows)
+
+
+def plot(rows: list[list], path: Path, args: argparse.Namespace) -> None:
+    """Return and collisions against the observation radius, one column per N, intervals as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    fig, axes = plt.subplots(2, len(args.n_uavs), figsize=(5 * len(args.n_uavs), 7), squeeze=False, sharex=True)
+    for column, n in enumerate(args.n_uavs):
+        for label in [*LEARNERS.values(), "greedy chase", "ceiling"]:
+            points = sorted((r[1], r[4], r[5], r[6], r[7]) for r in rows if r[0] == n and r[2] == label)
+            if not points:
+                continue
+            radius, value, low, high, collisions = map(np.array, zip(*points))
+            style = "--" if label in ("greedy chase", "ceiling") else "-o"
+            axes[0, column].errorbar(radius, value, yerr=[value - low, high - value], fmt=style, capsize=3, label=label)
+            if label != "ceiling":
+                axes[1, column].plot(radius, collisions, style, label=label)
+        axes[0, column].set_title(f"{n} UAVs")
+        axes[0, column].set_ylabel("final return (IQM over seeds, 95 % CI)")
+        axes[1, column].set_ylabel("collisions per episode")
+        axes[1, column].set_xlabel("observation radius (m)")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
