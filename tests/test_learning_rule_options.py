@@ -10,7 +10,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
-from sb3_gaxnet.common.reward_transforms import PotentialShaping, TrainingCost, make_reward_transforms
+from sb3_gaxnet.common.reward_transforms import PotentialShaping, RewardScale, TrainingCost, make_reward_transforms
 from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, masked_td_error, training_rewards
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore, make_uav_vec_env
 from uav_urllc.core import agent_rewards
@@ -380,3 +380,52 @@ class RecordRate(BaseCallback):
     def _on_step(self):
         self.rates.append((self.model.num_timesteps - 2, self.model.exploration_rate))
         return True
+
+
+class ScaledRewards(VecEnvWrapper):
+    """The env's rewards times ``factor`` (and nothing else changed)."""
+
+    def __init__(self, venv, factor):
+        super().__init__(venv)
+        self.factor = factor
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, rewards * self.factor, dones, infos
+
+
+def _scaled_run(factor, transforms, steps=400):
+    venv = ScaledRewards(make_uav_vec_env(2, seed=0), factor)
+    model = GAXNetQMIX("RNNPolicy", venv, seed=0, reward_transforms=transforms, **TINY)
+    model.learn(steps)
+    return model
+
+
+def test_reward_scale_divides_by_the_running_standard_deviation_of_the_rewards():
+    model = _collected(0.0, transforms=[RewardScale(2.0)])
+    (scale,) = [t for t in model.learning_rule.transforms if isinstance(t, RewardScale)]
+    collected = model.replay_buffer.rewards[: model.replay_buffer.n_episodes].ravel()  # every step of 10 episodes
+    assert scale.sigma == pytest.approx(collected.std(), rel=1e-3) and collected.std() > 0
+    assert model.loss_coefficients()["reward_scale"] == pytest.approx(2.0 / collected.std(), rel=1e-3)
+    batch = model.replay_buffer.sample(4)
+    th.testing.assert_close(_training_rewards(model, batch), batch.rewards * 2.0 / scale.sigma)
+    assert scale is model.reward_transforms[-1]  # the model's own statistics, saved with it
+    with pytest.raises(ValueError, match="takes no term"):
+        RewardScale(1.0, term=first_feature)
+
+
+def test_reward_scale_makes_training_the_same_whatever_the_reward_unit(tmp_path):
+    """Rewards times 10 train the same network under reward_scale (not without it); the statistics are saved."""
+    plain, scaled = _scaled_run(1.0, {"reward_scale": 1.0}), _scaled_run(10.0, {"reward_scale": 1.0})
+    unscaled = _scaled_run(10.0, None)
+    assert plain.n_updates > 0
+    weights = [dict(model.policy.state_dict()) for model in (plain, scaled, unscaled)]
+    for key, value in weights[0].items():
+        th.testing.assert_close(weights[1][key], value, rtol=1e-3, atol=1e-4)
+    assert any(not th.allclose(weights[2][key], value, atol=1e-3) for key, value in weights[0].items())
+    scaled.save(tmp_path / "scaled.zip")
+    loaded = GAXNetQMIX.load(tmp_path / "scaled.zip", env=ScaledRewards(make_uav_vec_env(2, seed=0), 10.0))
+    assert loaded.loss_coefficients()["reward_scale"] == pytest.approx(scaled.loss_coefficients()["reward_scale"])

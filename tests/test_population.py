@@ -22,7 +22,7 @@ SMALL = {"batch_size": 4, "buffer_size": 50, "learning_starts": 0, "gradient_ste
                 "td_lambda": 0.0,
                 "exploration_fraction": 0.5,
                 "agent_td_coef": 0.5,
-                "reward_transforms": {"training_cost": 1.0},
+                "reward_transforms": {"training_cost": 1.0, "reward_scale": 1.0},  # each replica its own statistics
             },
         ),
     ],

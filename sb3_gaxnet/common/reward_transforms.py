@@ -10,6 +10,7 @@ term and none is given, a transform with a coefficient > 0 is refused with a cle
 
     GAXNetQMIX("UAVURLLC-v0", reward_transforms={"potential_shaping": 1.0})  # by name, as a Zoo file does
     GAXNetQMIX("UAVURLLC-v0", reward_transforms=[PotentialShaping(1.0), TrainingCost(0.5, term=my_cost)])
+    GAXNetQMIX("MPESimpleSpread-v4", reward_transforms={"reward_scale": 1.0})  # rewards of standard deviation 1
 
 A transform's coefficient is a loss coefficient under its :attr:`~RewardTransform.name`: the replicas of a
 :class:`sb3_gaxnet.Population` may differ in it. A new transform is a subclass with a ``name``, a
@@ -23,7 +24,9 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
+import numpy as np
 import torch as th
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from sb3_gaxnet.common.buffers import EpisodeBatch
 from sb3_gaxnet.common.callbacks import declared_attribute
@@ -68,6 +71,13 @@ class RewardTransform:
                 "attribute)"
             )
         return type(self)(self.coef, term)
+
+    def observe(self, rewards: np.ndarray) -> None:
+        """Called with the env's rewards of every step collected, ``(n_envs,)`` (the default ignores them)."""
+
+    def loss_coef(self) -> float:
+        """The transform's coefficient as the loss takes it (:meth:`apply`'s ``coef``; by default :attr:`coef`)."""
+        return self.coef
 
     def values(self, observations: dict[str, th.Tensor], per_agent: bool) -> th.Tensor:
         """The term of every observation row: ``(B, T+1, N)`` per agent, else ``(B, T+1, 1)``."""
@@ -114,8 +124,47 @@ class TrainingCost(RewardTransform):
         return rewards - coef * self.values(batch.observations, per_agent)[:, 1:]
 
 
+class RewardScale(RewardTransform):
+    """Scale-free training rewards: r c / sigma, with sigma the running standard deviation of the env's reward per
+    step over everything collected so far (SB3's ``RunningMeanStd``; 1 before any step). It is EPyMARL's
+    ``standardise_rewards`` without the mean: a positive factor leaves the optimal policies unchanged, a shifted
+    reward does not where episodes end early. After shaping (transforms apply in order) it scales the shaped reward.
+    The loss reads ``c / sigma`` as the coefficient (:meth:`loss_coef`), so that the replicas of a population each
+    scale by their own statistics; they are saved with the model (its ``reward_transforms``).
+
+    :param coef: the standard deviation the training reward is scaled to (0: off)
+    """
+
+    name = "reward_scale"
+    declared = ""
+    fields = ()
+
+    def __init__(self, coef: float, term: Term | None = None) -> None:
+        if term is not None:
+            raise ValueError(f"{type(self).__name__} scales the reward itself and takes no term, got {term!r}")
+        super().__init__(coef)
+        self.statistics = RunningMeanStd(shape=())
+
+    def bind(self, env: Any) -> RewardScale:
+        return self  # no term to bind; the statistics stay the model's
+
+    def observe(self, rewards: np.ndarray) -> None:
+        self.statistics.update(np.asarray(rewards, dtype=np.float64).reshape(-1))
+
+    @property
+    def sigma(self) -> float:
+        """The running standard deviation of the env's reward per step."""
+        return math.sqrt(float(self.statistics.var) + 1e-8)
+
+    def loss_coef(self) -> float:
+        return self.coef / self.sigma if self.coef > 0 else 0.0
+
+    def apply(self, rewards, batch, coef, gamma, per_agent):
+        return rewards * coef
+
+
 #: The transforms by name (``reward_transforms`` may map these names to coefficients).
-REWARD_TRANSFORMS: dict[str, type[RewardTransform]] = {cls.name: cls for cls in (PotentialShaping, TrainingCost)}
+REWARD_TRANSFORMS: dict[str, type[RewardTransform]] = {cls.name: cls for cls in (PotentialShaping, TrainingCost, RewardScale)}
 
 
 def make_reward_transforms(spec: Mapping[str, float] | Sequence[RewardTransform] | None) -> tuple[RewardTransform, ...]:

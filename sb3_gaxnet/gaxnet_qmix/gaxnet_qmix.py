@@ -90,9 +90,9 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         this delta (quadratic within delta of the target, linear beyond: large TD errors pull no harder than delta;
         SB3's DQN uses 1)
     :param reward_transforms: changes of the *training* reward (:mod:`sb3_gaxnet.common.reward_transforms`): a
-        mapping of names to coefficients (``{"potential_shaping": 1.0, "training_cost": 0.5}``) or a list of
-        transforms; each uses the term its env declares unless given one. None (default, the paper's) leaves
-        the reward alone. Logs, evaluations and results always see the env's reward
+        mapping of names to coefficients (``{"potential_shaping": 1.0, "training_cost": 0.5}``,
+        ``{"reward_scale": 1.0}``) or a list of transforms; each uses the term its env declares unless given one.
+        None (default, the paper's) leaves the reward alone. Logs, evaluations and results always see the env's reward
     :param advantage_coef: alpha of advantage learning (Bellemare et al. 2016, "Increasing the Action
         Gap"): the targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the
         greedy joint action minus that of the action taken, so that a worse action's value falls

@@ -72,6 +72,8 @@ class RolloutCollection:
             actions, self._rnn_state = self.policy.act(self._last_obs, self._rnn_state, self._last_episode_starts, epsilon)
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
+            for transform in self.learning_rule.transforms:  # (those with running statistics of the reward)
+                transform.observe(rewards)
             n_steps += 1
 
             callback.update_locals(locals())

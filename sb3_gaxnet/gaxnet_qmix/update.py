@@ -66,8 +66,9 @@ class UpdateProtocol:
 
     def loss_coefficients(self) -> dict[str, float]:
         """The coefficients of the loss: gamma, td_lambda, advantage_coef and each reward transform's (under its
-        name). Only these may differ between the replicas of a :class:`sb3_gaxnet.Population`."""
-        transforms = {transform.name: transform.coef for transform in self.learning_rule.transforms}
+        name, as the loss takes it: :meth:`~sb3_gaxnet.common.reward_transforms.RewardTransform.loss_coef`). Only these
+        may differ between the replicas of a :class:`sb3_gaxnet.Population`."""
+        transforms = {transform.name: transform.loss_coef() for transform in self.learning_rule.transforms}
         return {**{name: getattr(self, name) for name in RULE_COEFFICIENTS}, **transforms}
 
     def lockstep_settings(self) -> dict[str, Any]:
