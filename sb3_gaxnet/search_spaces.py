@@ -219,7 +219,8 @@ def sample_cost_hyperparams(trial, base: dict[str, Any]) -> dict[str, Any]:
     trial parameter               range (what it sets)
     ============================  =====================================================================
     ``n_envs``                    8, 16, 32: episodes collected per iteration
-    ``updates_per_episode``       0.125, 0.25, 0.5, 1: ``gradient_steps = updates_per_episode * n_envs``
+    ``updates_per_episode``       0.125, 0.25, 0.5, 1, 2: ``gradient_steps = updates_per_episode * n_envs`` (the
+                                  recommended rule makes 2 of 64 episodes)
     ``batch_size``                16, 32, 64 episodes
     ``hidden_dim``                32, 64: the encoder and recurrent width
     ``attention_dim``             16, 32: the query/key/value width (attention policies only)
@@ -230,7 +231,7 @@ def sample_cost_hyperparams(trial, base: dict[str, Any]) -> dict[str, Any]:
     :return: ``base`` with these replaced (and without its ``n_timesteps``: the budget is the study's)
     """
     n_envs = trial.suggest_categorical("n_envs", [8, 16, 32])
-    updates = trial.suggest_categorical("updates_per_episode", [0.125, 0.25, 0.5])
+    updates = trial.suggest_categorical("updates_per_episode", [0.125, 0.25, 0.5, 1.0, 2.0])
     policy_kwargs = {**base.get("policy_kwargs", {}), "hidden_dim": trial.suggest_categorical("hidden_dim", [32, 64])}
     if "attention_dim" in policy_kwargs or base.get("policy") in ("GAXNetPolicy", "AttentionPolicy"):
         policy_kwargs["attention_dim"] = trial.suggest_categorical("attention_dim", [16, 32])
@@ -249,25 +250,25 @@ def sample_cost_hyperparams(trial, base: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-#: Trial parameters a new cost study starts from: the recommended rule at a quarter of its updates per episode, and a
-#: cheaper point (more envs, fewer and smaller updates).
+#: Trial parameters a new cost study starts from: the recommended rule's updates on a quarter of its batch, and half
+#: its updates per episode on half its batch.
 COST_STARTS = [
     {
         "n_envs": 8,
-        "updates_per_episode": 0.5,
-        "batch_size": 64,
+        "updates_per_episode": 2.0,
+        "batch_size": 16,
         "hidden_dim": 64,
         "attention_dim": 32,
         "learning_rate": 0.0020857392134670644,
         "target_update_interval": 100,
     },
     {
-        "n_envs": 16,
-        "updates_per_episode": 0.25,
+        "n_envs": 8,
+        "updates_per_episode": 1.0,
         "batch_size": 32,
         "hidden_dim": 64,
         "attention_dim": 32,
-        "learning_rate": 0.003,
+        "learning_rate": 0.0020857392134670644,
         "target_update_interval": 100,
     },
 ]

@@ -268,8 +268,8 @@ def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
     recommended = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
     start = search_spaces.COST_STARTS[1]
     params = tune.learner_hyperparams("gaxnet", optuna.trial.FixedTrial(start), space="cost")
-    assert params["gradient_steps"] == 4 and params["n_envs"] == 16 and params["batch_size"] == 32
-    assert params["learning_rate"] == "lin_0.003" and params["target_update_interval"] == 100
+    assert params["gradient_steps"] == 8 and params["n_envs"] == 8 and params["batch_size"] == 32
+    assert params["learning_rate"] == f"lin_{start['learning_rate']!r}" and params["target_update_interval"] == 100
     rule = ("gamma", "td_lambda", "reward_transforms", "replay_buffer_class", "env_kwargs", "agent_td_coef", "mixer")
     assert {key: params[key] for key in rule} == {key: recommended[key] for key in rule}
     assert params["policy_kwargs"] == {**recommended["policy_kwargs"], "hidden_dim": 64, "attention_dim": 32}

@@ -62,6 +62,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
         "exploration_fraction": None,
     },
     "zoo_huber": {"huber_delta": 1.0},
+    "zoo_time_scale": {"env_kwargs": {"time_feature": True}, "reward_transforms": {"reward_scale": 1.0}},
 }
 
 FIELDS = [
