@@ -62,6 +62,8 @@ from sb3_gaxnet.tasks import TASKS, get_task
 LEARNERS = TRAINED
 #: Where studies go unless ``--out`` says otherwise (the committed studies are under ``docs/results/tuning``).
 DEFAULT_OUT = "tuning_runs"
+#: The defaults of the options that name a study's kind (written into a report's Zoo file when they differ).
+DEFAULTS = {"space": "full", "objective": "final"}
 
 
 def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0", space: str = "full") -> dict[str, Any]:
@@ -303,9 +305,13 @@ def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], budg
         unit = "steps" if "steps" in budget else "episodes"
         seeds = ", ".join(map(str, budget["seeds"]))
         tuned = f"TUNED on seeds {seeds} by {study} (trial {number}; {budget[unit]} {unit} per seed and trial)"
+    options = "".join(
+        f" --{name} {getattr(args, name)}" for name in ("space", "objective") if getattr(args, name) != DEFAULTS[name]
+    )
     header = (
         f"# {zoo_algo}: {tuned}, reported\n"
-        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --env {args.env} --report.\n"
+        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --env {args.env}{options}"
+        " --report.\n"
     )
     return header + yaml.safe_dump({args.env: entry}, sort_keys=False)
 
@@ -319,10 +325,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learner", choices=list(LEARNERS), default="gaxnet", help="the learner whose study it is")
     parser.add_argument("--env", choices=list(TASKS), default="UAVURLLC-v0", metavar="ID", help="the task (sb3_gaxnet.tasks)")
     parser.add_argument(
-        "--objective", choices=OBJECTIVES, default="final", help="final return, or final return and seconds to --target"
+        "--objective",
+        choices=OBJECTIVES,
+        default=DEFAULTS["objective"],
+        help="final return, or final return and seconds to --target",
     )
     parser.add_argument(
-        "--space", choices=SPACES, default="full", help="full: the learning rule; cost: the work per unit of learning"
+        "--space",
+        choices=SPACES,
+        default=DEFAULTS["space"],
+        help="full: the learning rule; cost: the work per unit of learning",
     )
     parser.add_argument("--target", type=float, help="the return timed by --objective time-to-target (None: the task's)")
     parser.add_argument("--min-final", type=float, help="the final return the reported trial needs (None: --target)")

@@ -280,5 +280,6 @@ def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
 
     tune.main([*_quick(tmp_path, "--trials", "2", "--space", "cost", "--objective", "time-to-target", "--target", "-1000")])
     zoo = (tmp_path / "qmix_cost_time" / "zoo.yml").read_text()
+    assert "--space cost --objective time-to-target --report" in zoo  # the command that rewrites it
     entry = next(iter(yaml.safe_load(zoo).values()))
     assert entry["gamma"] == load_hyperparams("qmix_tuned", "UAVURLLC-v0")["gamma"] and entry["train_freq"] == [1, "episode"]
