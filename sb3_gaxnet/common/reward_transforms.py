@@ -157,7 +157,7 @@ class RewardScale(RewardTransform):
         return math.sqrt(float(self.statistics.var) + 1e-8)
 
     def loss_coef(self) -> float:
-        return self.coef / self.sigma if self.coef > 0 else 0.0
+        return self.coef / self.sigma
 
     def apply(self, rewards, batch, coef, gamma, per_agent):
         return rewards * coef

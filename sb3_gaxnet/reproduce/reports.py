@@ -165,7 +165,7 @@ def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None)
         measures = [("return_mean", "return"), *((metric.summary_key, metric.key) for metric in task.metrics)]
         for key, column in (*measures, ("wall_time_s", "wall_time_s")):
             row[column] = bootstrap_ci([summary.get(key, float("nan")) for summary in summaries])
-        evaluations = [_evaluations(run) for run in runs]
+        evaluations = [run_evaluations(run) for run in runs]
         # the best and the mean of the last 5 greedy evaluations during training (NaN without evaluations)
         means = [np.full(1, np.nan) if curve is None else curve["returns"] for curve in evaluations]
         row["best_eval"] = bootstrap_ci([curve.max() for curve in means])
@@ -255,7 +255,7 @@ def _summary(run: Path, result) -> dict[str, Any]:
     return stored if result is None else {**result.summary(), **stored}
 
 
-def _evaluations(run: Path) -> dict[str, np.ndarray | None] | None:
+def run_evaluations(run: Path) -> dict[str, np.ndarray | None] | None:
     """A run's training evaluations: the training axes of :data:`AXES` at each (None where the file lacks
     one) and ``returns``, the mean return of each; None without ``evaluations.npz``."""
     if not (run / "evaluations.npz").exists():

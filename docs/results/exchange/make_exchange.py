@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import functools
 import json
 from pathlib import Path
@@ -43,7 +44,7 @@ def spec_of(args: argparse.Namespace, n_uavs: int, radius: float, learner: str, 
     overrides = {"env_kwargs": {**(params.get("env_kwargs") or {}), "observation_radius": radius}}
     if learner == "gaxnet":
         overrides["policy_kwargs"] = {**params.get("policy_kwargs", {}), "message_range": "unlimited"}
-    return RunSpec(**{**plain.__dict__, "overrides": tuple(overrides.items())})
+    return dataclasses.replace(plain, overrides=tuple(overrides.items()))
 
 
 def cells(args: argparse.Namespace):

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from sb3_gaxnet.reproduce.learners import LABELS
-from sb3_gaxnet.reproduce.statistics import first_reach, iqm
+from sb3_gaxnet.reproduce.reports import run_evaluations
+from sb3_gaxnet.reproduce.statistics import iqm, time_to_target
 
 COLUMNS = ["learner", "hparams", "seeds", "episodes_to_target", "seconds_to_target", "seconds_low", "seconds_high"]
 COLUMNS += ["reached", "final", "collisions"]
@@ -43,11 +44,10 @@ def learner_row(folder: Path, target: float) -> dict | None:
         if not (run / "summary.json").exists() or not (run / "evaluations.npz").exists():
             continue
         summary = json.loads((run / "summary.json").read_text())
-        with np.load(run / "evaluations.npz") as data:
-            curve, at_episodes, at_seconds = data["returns"].mean(axis=1), data["iterations"], data["seconds"]
-        index = first_reach(curve, target)
-        episodes.append(np.inf if index is None else float(at_episodes[index]))
-        seconds.append(np.inf if index is None else float(at_seconds[index]))
+        curve = run_evaluations(run)
+        times = time_to_target(curve["returns"], {axis: curve[axis] for axis in ("episodes", "seconds")}, target)
+        episodes.append(np.nan_to_num(times["episodes_to_target"], nan=np.inf))  # never: inf
+        seconds.append(np.nan_to_num(times["seconds_to_target"], nan=np.inf))
         finals.append(summary["return_mean"])
         collisions.append(summary.get("collisions_per_episode", np.nan))
     if not finals:
