@@ -1,5 +1,5 @@
 """Train GAXNet on 4 UAVs, deploy it on 4, 6 and 8: a policy whose weights do not depend on N
-(shared weights, no agent id, the pairwise SR exchange), with the tuned batched settings.
+(shared weights, no agent id, the pairwise SR exchange), with the rule hand-tuned on seed 0 on 8 batched envs.
 
     python examples/deploy_on_more_uavs.py --episodes 5000 --out docs/results/deployment/results.md   # the README's
 
@@ -13,7 +13,6 @@ import gymnasium as gym
 
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.evaluation import evaluate
-from sb3_gaxnet.zoo import load_hyperparams
 from uav_urllc import GreedyChasePolicy, UAVURLLCConfig, make_uav_vec_env
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -22,12 +21,19 @@ parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation e
 parser.add_argument("--out", default="deployment_out/results.md", help="where the table goes")
 args = parser.parse_args()
 
-params = load_hyperparams("gaxnet_qmix_fast", "UAVURLLC-v0")
-params.pop("n_timesteps")
-n_envs = params.pop("n_envs")
-params["policy_kwargs"] = {**params["policy_kwargs"], "sr_mode": "pairwise", "share_parameters": True, "agent_id": False}
-params["batch_size"] = min(params["batch_size"], args.episodes)
-model = GAXNetQMIX(env=make_uav_vec_env(n_envs, seed=0), seed=0, device="cpu", **params)
+# The rule hand-tuned on seed 0 (zoo_configs/gaxnet_qmix_fast.yml before 0.2.0), which the committed table used.
+model = GAXNetQMIX(
+    env=make_uav_vec_env(8, seed=0),
+    seed=0,
+    device="cpu",
+    learning_rate=2e-3,
+    batch_size=min(64, args.episodes),
+    gamma=0.9,
+    td_lambda=0.8,
+    gradient_steps=4,
+    target_update_interval=50,
+    policy_kwargs={"hidden_dim": 64, "attention_dim": 32, "sr_mode": "pairwise", "share_parameters": True, "agent_id": False},
+)
 model.learn(args.episodes * 20)
 model.save("gaxnet_any_n")
 

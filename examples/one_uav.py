@@ -1,5 +1,5 @@
-"""QMIX with one UAV (N = 1, ``RNNPolicy``): the tuned learning rule of ``zoo_configs/gaxnet_qmix_fast.yml`` on 8
-batched envs for 300 episodes, against the greedy chase and random play (the README's one-UAV figures).
+"""QMIX with one UAV (N = 1, ``RNNPolicy``): the learning rule hand-tuned on seed 0 (``gaxnet_qmix_fast.yml`` before
+0.2.0) on 8 batched envs for 300 episodes, against the greedy chase and random play (the README's one-UAV figures).
 
     python examples/one_uav.py --out docs/results/one_uav/results.md
 

@@ -109,7 +109,8 @@ def sample_hyperparams(
     return params
 
 
-#: Trial parameters of the hand-tuned rule of ``zoo_configs/*_fast.yml``, enqueued as a study's first trial.
+#: Trial parameters of the rule hand-tuned on seed 0 (``zoo_configs/*_fast.yml`` before 0.2.0), enqueued as a study's
+#: first trial.
 HAND_TUNED = {
     "n_envs": 8,
     "updates_per_episode": 0.5,

@@ -1,5 +1,6 @@
-"""The tuner's Optuna storage, kept safe: journal files repaired after a kill, RDB URLs checked and given
-heartbeats, the trials of killed workers run again, and samplers that never redraw a resumed study's trials."""
+"""The tuner's Optuna studies: what a study is called and how it is opened (its storage and pruner), its storage
+kept safe (journal files repaired after a kill, RDB URLs checked and given heartbeats, the trials of killed workers
+run again), samplers that never redraw a resumed study's trials, and how a trial reports to the pruner."""
 
 from __future__ import annotations
 
@@ -113,6 +114,12 @@ def sampler_seed(seed: int, worker: int, trials: int) -> int:
     return int(np.random.SeedSequence([seed, worker, trials]).generate_state(1)[0])
 
 
+def record_worker(trial) -> None:
+    """Record in ``trial`` the host and process running it, so that a later resumption knows whether that worker is
+    gone (:func:`retry_stale_trials`)."""
+    trial.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})
+
+
 def _worker_gone(trial, now: datetime.datetime) -> bool:
     """Whether the process running ``trial`` is gone: its recorded worker (this host's) has exited, or it recorded
     none (a tuner from before the record, unless the trial started this very minute and is about to record it). A
@@ -137,3 +144,54 @@ def retry_stale_trials(study) -> list[int]:
         study.tell(trial.number, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
         retry(study, trial)
     return [trial.number for trial in stale]
+
+
+#: The defaults of the options that name a study's kind (written into a report's Zoo file when they differ).
+DEFAULTS = {"space": "full", "objective": "final"}
+
+
+def open_study(args: argparse.Namespace):
+    """The study the tuner's options ``args`` name (:func:`study_name`), created if new: one objective, or two with
+    ``--objective time-to-target``; the median pruner, none for a study of finalists."""
+    import optuna
+
+    timed = args.objective == "time-to-target"
+    return optuna.create_study(
+        study_name=study_name(args),
+        storage=storage_of(args.storage, Path(args.out), args.learner),
+        directions=["maximize", "minimize"] if timed else ["maximize"],
+        load_if_exists=True,
+        pruner=optuna.pruners.NopPruner()
+        if args.finalist_of
+        else optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=1),
+    )
+
+
+def study_name(args: argparse.Namespace) -> str:
+    """``--study-name``, else the learner's name, with the env ids off the UAV task alone, ``_cost`` for the cost
+    space and ``_time`` for time to target."""
+    if args.study_name:
+        return args.study_name
+    name = "_".join([args.learner] + ([] if args.env == ["UAVURLLC-v0"] else args.env))
+    return name + ("_cost" if args.space == "cost" else "") + ("_time" if args.objective == "time-to-target" else "")
+
+
+def finished_trials(study) -> int:
+    """How many trials of ``study`` are complete or pruned."""
+    import optuna
+
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def pruning_report(trial, offset: int = 0):
+    """The ``report(step, value)`` of :func:`~sb3_gaxnet.reproduce.seeds.train_seeds` for ``trial``: reported at
+    ``offset + step``, and the trial pruned when Optuna's pruner says so."""
+    import optuna
+
+    def report(step: int, value: float) -> None:
+        trial.report(value, offset + step)
+        if trial.should_prune():
+            raise optuna.TrialPruned()
+
+    return report

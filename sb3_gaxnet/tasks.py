@@ -130,6 +130,9 @@ class Task:
     :param report: ``"module:function"`` drawing its own figures and tables, called as ``function(root, rows,
         curves, finals, references)`` (the arguments of :func:`sb3_gaxnet.reproduce.reports.aggregate`'s
         tables) and returning Markdown to append to the results table (None: nothing more)
+    :param score_reference: the return that scores 1 in a multi-task tuning study's normalised score (random play
+        scores 0; :meth:`score_range`): the name of one of its :attr:`references`, or a number (None: the task
+        cannot join a multi-task study)
     """
 
     env_id: str
@@ -152,6 +155,7 @@ class Task:
     ceiling: Callable[[Any, range], float] | None = None
     declares_shaping: bool = False
     report: str | None = None
+    score_reference: str | float | None = None
 
     def __post_init__(self) -> None:
         if self.unit not in ("episodes", "steps"):
@@ -162,6 +166,28 @@ class Task:
     def joint_steps(self, budget: int, config: Any) -> int:
         """The joint env steps of a training budget of ``budget`` units."""
         return budget * self.episode_length(config) if self.unit == "episodes" else budget
+
+    def score_range(self, config: Any, episodes: range) -> tuple[float, float]:
+        """The mean returns of random play and of :attr:`score_reference` on the episodes seeded ``episodes``: what
+        scores 0 and 1 in a multi-task study (a return ``r`` scores ``(r - low) / (high - low)``).
+
+        :raises ValueError: the task has no :attr:`score_reference`, or its reference is no better than random play
+        """
+        if self.score_reference is None:
+            raise ValueError(f"{self.env_id} declares no score_reference, so it cannot join a multi-task study")
+
+        def mean_return(name: str) -> float:
+            policy = self.references[name].make(config, 0, episodes)
+            return float(self.evaluate(policy, len(episodes), episodes.start, config).returns.mean())
+
+        low = mean_return("random")
+        reference = self.score_reference
+        high = mean_return(reference) if isinstance(reference, str) else float(reference)
+        if not high > low:
+            raise ValueError(
+                f"{self.env_id}: its score reference {reference!r} ({high}) is no better than random play ({low})"
+            )
+        return low, high
 
 
 #: The registered tasks, by env id (:func:`register_task`, :func:`get_task`).
@@ -268,6 +294,7 @@ def uav_task(env_id: str) -> Task:
         ceiling=lambda config, episodes: float(upper_bounds(config, episodes).mean()),
         declares_shaping=True,
         report="sb3_gaxnet.reproduce.reports:paper_report",
+        score_reference="greedy",
     )
 
 
@@ -330,6 +357,7 @@ def joint_env_task(
     budget: RunBudget = JOINT_BUDGET,
     smoke: RunBudget = JOINT_SMOKE,
     env_options: Mapping[str, tuple[Any, ...]] | None = None,
+    score_reference: str | float | None = None,
 ) -> Task:
     """A task of a registered Gymnasium id of a joint env (``Dict`` observation with ``own``,
     ``MultiDiscrete`` actions, a team reward: a PettingZoo env in :class:`~sb3_gaxnet.PettingZooJointEnv`).
@@ -346,6 +374,7 @@ def joint_env_task(
     :param budget: the default budget of a run
     :param smoke: the budget of ``--smoke``
     :param env_options: the env options a tuning study searches, with their choices (none by default)
+    :param score_reference: what scores 1 in a multi-task study (:attr:`Task.score_reference`)
     """
     return Task(
         env_id=env_id,
@@ -361,6 +390,7 @@ def joint_env_task(
         target=target,
         zoo_fallback=zoo_fallback,
         env_options=env_options or {},
+        score_reference=score_reference,
     )
 
 
@@ -392,6 +422,10 @@ register_task(
             "fixed_assignment": Reference("agent i to landmark i", lambda config, seed, episodes: FixedAssignmentPolicy())
         },
         env_options=PETTINGZOO_OPTIONS,
+        score_reference="fixed_assignment",
     )
 )
-register_task(joint_env_task(FORAGING_ID, env_options=PETTINGZOO_OPTIONS))
+#: LBF's budget: 1 000 000 joint steps (20 000 episodes of 50), evaluated every 50 000.
+FORAGING_BUDGET = RunBudget(train=1_000_000, eval_every=50_000, eval_episodes=32, final_episodes=100)
+# a coop episode's returns sum to 1 when every food is collected
+register_task(joint_env_task(FORAGING_ID, budget=FORAGING_BUDGET, env_options=PETTINGZOO_OPTIONS, score_reference=1.0))

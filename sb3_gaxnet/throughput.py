@@ -15,8 +15,8 @@ numbers with the machine. Nothing here is a test: run it by hand.
 * the cost of one GAXNet update against the batch of episodes (1 to 320), the bound on what training
   several replicas as one batched computation can save here, and the wall time of populations of
   R = 1, 2, 5, 10 GAXNet replicas (:class:`sb3_gaxnet.Population`) relative to a single model;
-* an iteration of the recommended configuration (``zoo_configs/gaxnet_qmix_tuned.yml``), split into acting,
-  update and the rest;
+* an iteration of the recommended configuration (``zoo_configs/gaxnet_qmix_tuned.yml``) and of its fast version
+  on smaller batches (``gaxnet_qmix_fast.yml``), split into acting, update and the rest;
 * ``--full-run``: the wall time of the paper's whole run (5 000 iterations), measured.
 
 Each section prints as it ends; ``--quick`` is a first look (short measurements, no scaling sections).
@@ -323,6 +323,7 @@ def main(argv: list[str] | None = None) -> None:
     if not args.skip_training:
         sections += [
             ("an iteration of the recommended configuration", iteration_split),
+            ("an iteration of the fast configuration", lambda: iteration_split("gaxnet_qmix_fast")),
             ("training and updates per policy", lambda: bench_training(seconds)),
         ]
         if not args.quick:

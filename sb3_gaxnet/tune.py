@@ -20,7 +20,10 @@ kill during a write is repaired when it is opened (:func:`repair_journal`). ``--
 top-10 table, all trials as CSV, Optuna's optimisation history and parameter importances, and the best
 configuration (as ``best.json`` and as a Zoo file).
 
-``--env`` tunes on any task of :mod:`sb3_gaxnet.tasks` (its budget unit, Zoo entries and env options);
+``--env`` tunes on any task of :mod:`sb3_gaxnet.tasks` (its budget unit, Zoo entries and env options), or on
+several at once: a multi-task study scores one learning rule on every task, each task's return normalised between
+random play (0) and the task's score reference (1), with ``--budget-scale`` times each task's own budget, and
+``--finalists K`` trains the best K trials again at the full budgets (:func:`multi_task_objective`);
 ``--objective time-to-target`` scores the final return and the training seconds to ``--target`` (two objectives,
 a Pareto front; ``docs/tuning.rst``); ``--space cost`` keeps the learner's recommended rule and searches what an
 iteration costs (updates per episode, batch size, n_envs, network widths, learning rate, target schedule).
@@ -28,6 +31,8 @@ iteration costs (updates per episode, batch size, n_envs, network widths, learni
     python -m sb3_gaxnet.tune --learner gaxnet --trials 12 --seeds 3 --episodes 2500 --workers 2
     python -m sb3_gaxnet.tune --learner gaxnet --report
     python -m sb3_gaxnet.tune --learner qmix --env MPESimpleSpread-v4 --steps 200000
+    python -m sb3_gaxnet.tune --learner qmix --env UAVURLLC-v0 MPESimpleSpread-v4 LBF-Foraging-8x8-2p-2f-coop-v3 \
+        --budget-scale 0.25 --finalists 3
     python -m sb3_gaxnet.tune --learner gaxnet --objective time-to-target --target 26
     python -m sb3_gaxnet.tune --learner gaxnet --space cost --objective time-to-target --episodes 5000 --eval-every 100
 """
@@ -35,54 +40,32 @@ iteration costs (updates per episode, batch size, n_envs, network widths, learni
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import socket
 import sys
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from sb3_gaxnet.reproduce.learners import TRAINED
+from sb3_gaxnet.reproduce.runs import FINAL_SEED
 from sb3_gaxnet.reproduce.seeds import Budget, train_seeds
-from sb3_gaxnet.search_spaces import (
-    ADDED_PARAMETERS,
-    PPO_LEARNERS,
-    SPACES,
-    enqueued_trials,
-    sample_cost_hyperparams,
-    trial_hyperparams,
+from sb3_gaxnet.search_spaces import PPO_LEARNERS, SPACES, enqueued_trials
+from sb3_gaxnet.studies import (
+    DEFAULTS,
+    finished_trials,
+    open_study,
+    pruning_report,
+    record_worker,
+    retry_stale_trials,
+    sampler_seed,
+    storage_argument,
+    study_name,
 )
-from sb3_gaxnet.studies import retry_stale_trials, sampler_seed, storage_argument, storage_of
+from sb3_gaxnet.study_report import write_report
+from sb3_gaxnet.task_spaces import LEARNERS, learner_hyperparams, task_neutral_hyperparams
 from sb3_gaxnet.tasks import TASKS, get_task
 
-#: Learner name -> (Zoo file, policy override) of the trained learners (the benchmark's table).
-LEARNERS = TRAINED
 #: Where studies go unless ``--out`` says otherwise (the committed studies are under ``docs/results/tuning``).
 DEFAULT_OUT = "tuning_runs"
-#: The defaults of the options that name a study's kind (written into a report's Zoo file when they differ).
-DEFAULTS = {"space": "full", "objective": "final"}
-
-
-def learner_hyperparams(learner: str, trial, env_id: str = "UAVURLLC-v0", space: str = "full") -> dict[str, Any]:
-    """The Zoo-style hyperparameters a trial draws for ``learner`` on ``env_id``'s task from ``space``
-    (:data:`~sb3_gaxnet.search_spaces.SPACES`), with its policy: the override of :data:`LEARNERS`, else its Zoo
-    file's (``MlpPolicy``, ``StateCriticPolicy``). ``full``: the task's env options and whether it declares a shaping
-    potential shape the space (:mod:`sb3_gaxnet.tasks`); ``cost``: the learner's recommended entry
-    (``zoo_configs/<algo>_tuned.yml``) is the base whose cost is searched."""
-    from sb3_gaxnet.zoo import load_hyperparams
-
-    zoo_file, policy = LEARNERS[learner]
-    task = get_task(env_id)
-    if space == "cost":
-        base = load_hyperparams(f"{zoo_file}_tuned", env_id, fallback=task.zoo_fallback)
-        return sample_cost_hyperparams(trial, {**base, "policy": policy or base["policy"]})
-    policy = policy or load_hyperparams(zoo_file, env_id, fallback=task.zoo_fallback)["policy"]
-    return trial_hyperparams(learner, trial, policy, dict(task.env_options), task.declares_shaping)
-
-
 #: ``--objective``: what a trial scores. ``final``: the IQM over seeds of the final greedy return (one objective,
 #: pruned); ``time-to-target``: that and the median over seeds of the training seconds until an evaluation first
 #: reaches ``--target`` (two objectives, a Pareto front; a seed that never reaches it counts twice its seconds).
@@ -95,22 +78,14 @@ def objective(
     """What a trial scores (:data:`OBJECTIVES`; ``timed``: the two objectives of ``time-to-target``), training its
     configuration from ``space`` on the budget's seeds (``population``: see
     :func:`~sb3_gaxnet.reproduce.seeds.train_seeds`)."""
-    import optuna
-
     from sb3_gaxnet.reproduce.statistics import iqm
 
     task = get_task(budget.env_id)
     params = learner_hyperparams(learner, trial, budget.env_id, space)
-
-    def report(step: int, value: float) -> None:
-        trial.report(value, step)
-        if trial.should_prune():
-            raise optuna.TrialPruned()
-
-    trial.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})  # see retry_stale_trials
+    record_worker(trial)
     recorded = {"seeds": list(budget.seeds), task.unit: budget.train, "env_id": budget.env_id, "target": budget.target}
     trial.set_user_attr("budget", recorded)
-    results = train_seeds(learner, params, budget, None if timed else report, population)
+    results = train_seeds(learner, params, budget, None if timed else pruning_report(trial), population)
     trial.set_user_attr("seed_returns", [result.final for result in results])
     trial.set_user_attr("seed_seconds", [result.seconds for result in results])
     trial.set_user_attr("seed_seconds_to_target", [result.seconds_to_target for result in results])
@@ -121,32 +96,53 @@ def objective(
     return final, float(np.median(times))
 
 
-def open_study(args: argparse.Namespace):
-    import optuna
+def multi_task_objective(trial, learner: str, budgets: list[Budget], population: bool = False) -> float:
+    """A multi-task study's score: one configuration (:func:`~sb3_gaxnet.task_spaces.task_neutral_hyperparams`)
+    trained on the seeds of every budget's task, each task's IQM final return normalised between random play (0) and
+    the task's score reference (1) on the same final-evaluation episodes (:meth:`~sb3_gaxnet.tasks.Task.score_range`),
+    averaged over the tasks. The evaluations are reported task after task (task j's steps follow all those of the
+    tasks before it), so that a step always means the same task, seed and budget."""
+    from sb3_gaxnet.reproduce.statistics import iqm
 
-    timed = args.objective == "time-to-target"
-    return optuna.create_study(
-        study_name=study_name(args),
-        storage=storage_of(args.storage, Path(args.out), args.learner),
-        directions=["maximize", "minimize"] if timed else ["maximize"],
-        load_if_exists=True,
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=1),
-    )
+    per_task = task_neutral_hyperparams(learner, trial, [budget.env_id for budget in budgets])
+    record_worker(trial)
+    tasks = {budget.env_id: {get_task(budget.env_id).unit: budget.train} for budget in budgets}
+    trial.set_user_attr("budget", {"seeds": list(budgets[0].seeds), "tasks": tasks})
+    offset, returns, ranges, scores = 0, {}, {}, {}
+    for budget in budgets:
+        task, params = get_task(budget.env_id), per_task[budget.env_id]
+        results = train_seeds(learner, params, budget, pruning_report(trial, offset), population)
+        offset += len(budget.seeds) * budget.reports_per_seed
+        config = task.make_config(params.get("env_kwargs") or {})
+        low, high = task.score_range(config, range(FINAL_SEED, FINAL_SEED + budget.final_episodes))
+        returns[task.env_id], ranges[task.env_id] = [result.final for result in results], [low, high]
+        scores[task.env_id] = (iqm(returns[task.env_id]) - low) / (high - low)
+    trial.set_user_attr("task_returns", returns)
+    trial.set_user_attr("task_score_ranges", ranges)
+    trial.set_user_attr("task_scores", scores)
+    return float(np.mean(list(scores.values())))
 
 
-def study_name(args: argparse.Namespace) -> str:
-    """``--study-name``, else the learner's name, with the env id off the UAV task, ``_cost`` for the cost space and
-    ``_time`` for time to target."""
-    if args.study_name:
-        return args.study_name
-    name = args.learner if args.env == "UAVURLLC-v0" else f"{args.learner}_{args.env}"
-    return name + ("_cost" if args.space == "cost" else "") + ("_time" if args.objective == "time-to-target" else "")
-
-
-def _budget(args: argparse.Namespace) -> Budget:
-    train = args.steps if get_task(args.env).unit == "steps" else args.episodes
+def trial_budgets(args: argparse.Namespace) -> list[Budget]:
+    """What a trial spends on each task: one task's budget is ``--episodes`` or ``--steps`` (by its unit) with
+    evaluations every ``--eval-every``; each task of several trains ``--budget-scale`` times its own default budget
+    and evaluates as often as that budget does (:attr:`sb3_gaxnet.tasks.Task.budget`)."""
     seeds = tuple(range(args.seeds))
-    return Budget(seeds, train, args.eval_every, args.eval_episodes, args.final_episodes, args.env, args.target)
+    if len(args.env) == 1:
+        train = args.steps if get_task(args.env[0]).unit == "steps" else args.episodes
+        return [Budget(seeds, train, args.eval_every, args.eval_episodes, args.final_episodes, args.env[0], args.target)]
+    scaled = [(env_id, get_task(env_id).budget) for env_id in args.env]
+    return [
+        Budget(
+            seeds,
+            max(1, round(budget.train * args.budget_scale)),
+            max(1, round(budget.eval_every * args.budget_scale)),
+            args.eval_episodes,
+            args.final_episodes,
+            env_id,
+        )
+        for env_id, budget in scaled
+    ]
 
 
 def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
@@ -160,20 +156,14 @@ def work(args: argparse.Namespace, n_trials: int, worker: int) -> None:
     enough = optuna.study.MaxTrialsCallback(
         args.trials, states=(optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     )
-    study.optimize(
-        lambda trial: objective(
-            trial, args.learner, _budget(args), args.population, args.objective == "time-to-target", args.space
-        ),
-        n_trials=n_trials,
-        callbacks=[enough],
-    )
+    spent, timed = trial_budgets(args), args.objective == "time-to-target"
 
+    def scored(trial):
+        if len(spent) > 1:
+            return multi_task_objective(trial, args.learner, spent, args.population)
+        return objective(trial, args.learner, spent[0], args.population, timed, args.space)
 
-def _finished(study) -> int:
-    import optuna
-
-    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-    return len(study.get_trials(deepcopy=False, states=states))
+    study.optimize(scored, n_trials=n_trials, callbacks=[enough])
 
 
 def run(args: argparse.Namespace) -> None:
@@ -185,10 +175,13 @@ def run(args: argparse.Namespace) -> None:
     if not study.trials and not args.no_enqueue:
         for params in enqueued_trials(args.learner, args.space):
             study.enqueue_trial(params)
-    remaining = max(0, args.trials - _finished(study))
+    remaining = max(0, args.trials - finished_trials(study))
     shares = [remaining // args.workers + (i < remaining % args.workers) for i in range(args.workers)]
     shares = [share for share in shares if share]
-    print(f"study {study.study_name}: {_finished(study)} trials done, {remaining} to run on {len(shares)} workers", flush=True)
+    print(
+        f"study {study.study_name}: {finished_trials(study)} trials done, {remaining} to run on {len(shares)} workers",
+        flush=True,
+    )
     if len(shares) == 1:
         work(args, shares[0], 0)
     elif shares:
@@ -197,123 +190,31 @@ def run(args: argparse.Namespace) -> None:
         with worker_pool(len(shares)) as pool:
             for future in [pool.submit(work, args, share, i) for i, share in enumerate(shares)]:
                 future.result()
+    if args.finalists:
+        run_finalists(args)
 
 
-def write_report(args: argparse.Namespace) -> Path:
-    """The study's artefacts under ``<out>/<learner>/`` (``<out>/<study>/`` off the default study): ``top10.md``,
-    ``trials.csv``, ``history.png`` and ``importance.png`` (one objective) or ``pareto_front.png`` (time to target),
-    ``best.json`` (the chosen trial's parameters, results and constructor arguments) and ``zoo.yml``. With time to
-    target the chosen trial is the fastest of the Pareto front whose final return is at least ``--min-final``
-    (else the front's best final return)."""
-    import warnings
+def finalists_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The options of a study's finalists: the study ``<study>_finalists``, at the full budgets (a budget scale of
+    1), unpruned, of ``--finalists`` trials."""
+    changes = {"study_name": study_name(args) + "_finalists", "budget_scale": 1.0, "trials": args.finalists}
+    return argparse.Namespace(**{**vars(args), **changes, "finalists": 0, "finalist_of": study_name(args), "no_enqueue": True})
 
-    import matplotlib
 
-    matplotlib.use("Agg")
+def run_finalists(args: argparse.Namespace) -> None:
+    """Train the best ``--finalists`` complete trials of the study again, at the full budgets, as the trials of the
+    study :func:`finalists_args` names (enqueued once, when it is new; a resumed one runs what it still lacks)."""
     import optuna
 
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    from optuna.visualization import matplotlib as optuna_plots
-
-    study, timed = open_study(args), args.objective == "time-to-target"
-    folder = Path(args.out) / (args.learner if study_name(args) == args.learner else study_name(args))
-    folder.mkdir(parents=True, exist_ok=True)
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    if timed:  # the Pareto front, fastest first
-        ranked = sorted(study.best_trials, key=lambda t: t.values[1])
-        eligible = [t for t in ranked if t.values[0] >= args.min_final]
-        chosen = eligible[0] if eligible else max(ranked, key=lambda t: t.values[0], default=None)
-        score = "Pareto front of the IQM final return and the median training seconds to the target"
-        plots = (
-            (lambda s: optuna_plots.plot_pareto_front(s, target_names=["final return", "seconds to target"]), "pareto_front"),
-        )
-    else:
-        ranked = sorted(complete, key=lambda t: t.value, reverse=True)
-        chosen = ranked[0] if ranked else None
-        score = "IQM over seeds of the final greedy return"
-        plots = ((optuna_plots.plot_optimization_history, "history"), (optuna_plots.plot_param_importances, "importance"))
-    study.trials_dataframe().to_csv(folder / "trials.csv", index=False)
-    names = sorted({name for trial in complete for name in trial.params})
-    lines = [
-        f"Top trials of study `{study.study_name}` ({len(complete)} complete, {_finished(study) - len(complete)} pruned; "
-        f"score: {score})",
-        "",
-        "| trial | score | seed returns | seed seconds to target | " + " | ".join(names) + " |",
-        "|" + " --- |" * (4 + len(names)),
-    ]
-    for trial in ranked[:10]:
-        seeds = ", ".join(f"{value:.1f}" for value in trial.user_attrs.get("seed_returns", []))
-        times = ", ".join("-" if t is None else f"{t:.0f}" for t in trial.user_attrs.get("seed_seconds_to_target", []))
-        cells = [str(trial.params.get(name, "")) for name in names]
-        values = ", ".join(f"{value:.2f}" for value in trial.values)
-        lines.append(f"| {trial.number} | {values} | {seeds} | {times} | " + " | ".join(cells) + " |")
-    (folder / "top10.md").write_text("\n".join(lines) + "\n")
-    for plot, name in plots:
-        try:
-            axes = plot(study)
-        except (ValueError, RuntimeError) as error:  # too few complete trials
-            print(f"no {name} plot: {error}")
-            continue
-        axes.figure.set_size_inches(8, 5)
-        axes.figure.tight_layout()
-        axes.figure.savefig(folder / f"{name}.png", dpi=100)
-        matplotlib.pyplot.close(axes.figure)
-    if chosen is not None:
-        fixed = optuna.trial.FixedTrial({**ADDED_PARAMETERS, **chosen.params})
-        params = learner_hyperparams(args.learner, fixed, args.env, args.space)  # the arguments it stands for
-        data = {"number": chosen.number, "score": chosen.values, "params": chosen.params, **chosen.user_attrs}
-        (folder / "best.json").write_text(json.dumps({**data, "constructor": params}, indent=2, default=str) + "\n")
-        (folder / "zoo.yml").write_text(zoo_file(args, chosen.number, params, chosen.user_attrs.get("budget")))
-    return folder
-
-
-def zoo_file(args: argparse.Namespace, number: int, params: dict[str, Any], budget: dict[str, Any] | None) -> str:
-    """A configuration as an RL Zoo hyperparameter file keyed by the task's id, for the task's default budget;
-    ``budget`` is what the trial spent as it recorded it (None for trials made before the tuner recorded it: the
-    header says so rather than guess from the command line)."""
-    import yaml
-
-    from sb3_gaxnet.zoo import load_hyperparams
-
-    task = get_task(args.env)
-    zoo_algo = LEARNERS[args.learner][0]
-    params = dict(params)
-    if isinstance(params.get("train_freq"), tuple):  # a cost study's base entry, as load_hyperparams reads it
-        params["train_freq"] = list(params["train_freq"])
-    config = task.make_config(params.get("env_kwargs") or {})
-    n_timesteps = task.joint_steps(task.budget.train, config)
-    if args.learner in PPO_LEARNERS:  # SB3 counts agent-steps on the per-agent VecEnv: N per step
-        n_timesteps *= len(task.make_env(1, config, 0, None).action_space.nvec)
-        fixed: dict[str, Any] = {}
-        policy_kwargs = params.pop("policy_kwargs")
-    else:  # the network sizes the studies keep fixed: those of the paper's Zoo file
-        fixed = {"buffer_size": 5000, "learning_starts": 0, "train_freq": [1, "episode"], "max_grad_norm": 10, "mixer": "qmix"}
-        paper = load_hyperparams(zoo_algo, args.env, fallback=task.zoo_fallback)["policy_kwargs"]
-        policy_kwargs = {**paper, **params.pop("policy_kwargs")}
-    entry = {
-        "n_timesteps": float(n_timesteps),
-        "policy": params.pop("policy"),
-        "n_envs": params.pop("n_envs"),
-        **fixed,
-        **params,
-        "policy_kwargs": "dict(" + ", ".join(f"{key}={value!r}" for key, value in policy_kwargs.items()) + ")",
-    }
-    study = f"the Optuna study '{study_name(args)}'"
-    if budget is None:
-        tuned = f"TUNED by {study} (trial {number}, which did not record its seeds and budget)"
-    else:
-        unit = "steps" if "steps" in budget else "episodes"
-        seeds = ", ".join(map(str, budget["seeds"]))
-        tuned = f"TUNED on seeds {seeds} by {study} (trial {number}; {budget[unit]} {unit} per seed and trial)"
-    options = "".join(
-        f" --{name} {getattr(args, name)}" for name in ("space", "objective") if getattr(args, name) != DEFAULTS[name]
-    )
-    header = (
-        f"# {zoo_algo}: {tuned}, reported\n"
-        f"# on held-out seeds. Written by python -m sb3_gaxnet.tune --learner {args.learner} --env {args.env}{options}"
-        " --report.\n"
-    )
-    return header + yaml.safe_dump({args.env: entry}, sort_keys=False)
+    final = finalists_args(args)
+    complete = open_study(args).get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    best = sorted(complete, key=lambda trial: trial.value, reverse=True)[: args.finalists]
+    study = open_study(final)
+    if not study.trials:
+        for trial in best:
+            study.enqueue_trial(trial.params, user_attrs={"finalist_of": trial.number})
+    final.trials = len(best)
+    run(final)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -323,7 +224,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--learner", choices=list(LEARNERS), default="gaxnet", help="the learner whose study it is")
-    parser.add_argument("--env", choices=list(TASKS), default="UAVURLLC-v0", metavar="ID", help="the task (sb3_gaxnet.tasks)")
+    parser.add_argument(
+        "--env",
+        nargs="+",
+        choices=list(TASKS),
+        default=["UAVURLLC-v0"],
+        metavar="ID",
+        help="the task (sb3_gaxnet.tasks), or several: a multi-task study of one rule",
+    )
     parser.add_argument(
         "--objective",
         choices=OBJECTIVES,
@@ -366,19 +274,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="train a trial's seeds at once as one sb3_gaxnet.Population (value learners; same results)",
     )
+    parser.add_argument(
+        "--budget-scale",
+        type=float,
+        help="several tasks: each trains this times its own budget (None: 1; UAV 5 000 episodes, MPE 200 000 steps, "
+        "LBF 1 000 000 steps)",
+    )
+    parser.add_argument(
+        "--finalists", type=int, default=0, help="several tasks: then train the best K trials again at the full budgets"
+    )
     parser.add_argument("--report", action="store_true", help="only write the report of the study")
+    parser.set_defaults(finalist_of=None)  # the study whose finalists a study trains (finalists_args)
     args = parser.parse_args(argv)
-    task = get_task(args.env)
-    if task.unit == "steps" and args.eval_every == parser.get_default("eval_every"):
-        args.eval_every = task.budget.eval_every
-    args.target = task.target if args.target is None else args.target
-    args.min_final = args.target if args.min_final is None else args.min_final
-    if args.objective == "time-to-target" and args.target is None:
-        parser.error(f"--objective time-to-target needs a --target: {args.env}'s task has no default")
-    if args.min_final is None:
-        args.min_final = -math.inf
-    if args.learner in PPO_LEARNERS and task.ppo is None:
-        parser.error(f"{args.learner} cannot run on {args.env}: its task has no PPO face")
+    args.env = list(dict.fromkeys(args.env))  # each task once
+    tasks = [get_task(env_id) for env_id in args.env]
+    if len(tasks) == 1:
+        _check_one_task(parser, args, tasks[0])
+    else:
+        _check_several_tasks(parser, args, tasks)
+    args.min_final = -math.inf if args.min_final is None else args.min_final
+    for task in tasks:
+        if args.learner in PPO_LEARNERS and task.ppo is None:
+            parser.error(f"{args.learner} cannot run on {task.env_id}: its task has no PPO face")
     if args.space == "cost" and args.learner in PPO_LEARNERS:
         parser.error(f"--space cost searches a value learner's recommended rule (gaxnet, attention, qmix), not {args.learner}")
     if args.population and args.learner in PPO_LEARNERS:
@@ -389,13 +306,46 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def _check_one_task(parser: argparse.ArgumentParser, args: argparse.Namespace, task) -> None:
+    """A study of one task: its evaluations every 10 000 steps if ``--eval-every`` was left at its default for
+    episodes, its default ``--target``; no multi-task option."""
+    if args.budget_scale is not None or args.finalists:
+        parser.error(
+            "--budget-scale and --finalists are for a study of several tasks; one task's budget is --episodes or --steps"
+        )
+    if task.unit == "steps" and args.eval_every == parser.get_default("eval_every"):
+        args.eval_every = task.budget.eval_every
+    args.target = task.target if args.target is None else args.target
+    args.min_final = args.target if args.min_final is None else args.min_final
+    if args.objective == "time-to-target" and args.target is None:
+        parser.error(f"--objective time-to-target needs a --target: {task.env_id}'s task has no default")
+
+
+def _check_several_tasks(parser: argparse.ArgumentParser, args: argparse.Namespace, tasks: list) -> None:
+    """A multi-task study: the full space and the final return only, each task's own budget scaled, tasks that can
+    be scored (a score reference)."""
+    if args.objective != "final" or args.space != "full":
+        parser.error("a study of several tasks scores the final return over the full space (--objective final, --space full)")
+    for name in ("episodes", "steps", "eval_every"):
+        if getattr(args, name) != parser.get_default(name):
+            parser.error(
+                f"--{name.replace('_', '-')} sets one task's budget; several tasks train --budget-scale times their own"
+            )
+    args.budget_scale = 1.0 if args.budget_scale is None else args.budget_scale
+    if not args.budget_scale > 0 or args.finalists < 0:
+        parser.error(f"--budget-scale must be > 0 and --finalists >= 0, got {args.budget_scale} and {args.finalists}")
+    if unscored := [task.env_id for task in tasks if task.score_reference is None]:
+        parser.error(f"{unscored} declare no score reference (Task.score_reference), so a multi-task study cannot score them")
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     if not args.report:
         run(args)
-    folder = write_report(args)
-    print((folder / "top10.md").read_text())
-    print(f"report in {folder}")
+    for study in [args, finalists_args(args)] if args.finalists else [args]:
+        folder = write_report(study)
+        print((folder / "top10.md").read_text())
+        print(f"report in {folder}")
 
 
 if __name__ == "__main__":

@@ -58,7 +58,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_the_graph_sees_function_level_and_relative_imports():
     graph = import_graph()
     assert "sb3_gaxnet.search_spaces" in graph["sb3_gaxnet.zoo"]
-    assert "sb3_gaxnet.zoo" in graph["sb3_gaxnet.tune"]  # imported inside a function
+    assert "sb3_gaxnet.zoo" in graph["sb3_gaxnet.task_spaces"]  # imported inside a function
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 

@@ -6,7 +6,7 @@ from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.evaluation import RandomPolicy, evaluate
 from uav_urllc import make_uav_vec_env
 
-#: zoo_configs/gaxnet_qmix_fast.yml's learning rule (one environment here).
+#: The learning rule hand-tuned on seed 0 (zoo_configs/gaxnet_qmix_fast.yml before 0.2.0; one environment here).
 TUNED = {"learning_rate": 2e-3, "gamma": 0.9, "td_lambda": 0.8, "target_update_interval": 50}
 
 

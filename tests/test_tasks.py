@@ -62,6 +62,26 @@ def test_the_registered_tasks():
         dataclasses.replace(uav, unit="slots")
     with pytest.raises(ValueError, match="MPESimpleSpread-v4 counts its budget in episodes, so it needs episode_length"):
         dataclasses.replace(spread, unit="episodes")
+    assert (uav.score_reference, spread.score_reference, foraging.score_reference) == ("greedy", "fixed_assignment", 1.0)
+    assert foraging.budget.train == 1_000_000
+
+
+def test_a_tasks_score_range_is_random_play_and_its_reference():
+    """What scores 0 and 1 in a multi-task study: random play's and the reference's mean returns on the episodes."""
+    from sb3_gaxnet.evaluation import RandomPolicy
+    from uav_urllc import GreedyChasePolicy
+
+    uav, episodes = get_task("UAVURLLC-v0"), range(FINAL_SEED, FINAL_SEED + 4)
+    config = uav.make_config({})
+    low, high = uav.score_range(config, episodes)
+    assert low == pytest.approx(uav.evaluate(RandomPolicy(0), 4, FINAL_SEED, config).returns.mean())
+    assert high == pytest.approx(uav.evaluate(GreedyChasePolicy(config), 4, FINAL_SEED, config).returns.mean())
+    assert high > low
+    assert dataclasses.replace(uav, score_reference=30.0).score_range(config, episodes) == (low, 30.0)
+    with pytest.raises(ValueError, match="UAVURLLC-v0 declares no score_reference"):
+        dataclasses.replace(uav, score_reference=None).score_range(config, episodes)
+    with pytest.raises(ValueError, match=r"its score reference -100.0 \(-100.0\) is no better than random play"):
+        dataclasses.replace(uav, score_reference=-100.0).score_range(config, episodes)
 
 
 def test_an_extra_that_is_not_installed_fails_only_where_its_task_is_used(monkeypatch):

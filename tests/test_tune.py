@@ -6,11 +6,12 @@ import socket
 import subprocess
 import sys
 
+import numpy as np
 import optuna
 import pytest
 import yaml
 
-from sb3_gaxnet import search_spaces, studies, tune
+from sb3_gaxnet import search_spaces, studies, task_spaces, tune
 from sb3_gaxnet.reproduce.runs import FINAL_SEED
 from sb3_gaxnet.reproduce.seeds import SeedResult
 from sb3_gaxnet.search_spaces import HAND_TUNED, PPO_DEFAULTS, TIME_AWARE, sample_hyperparams
@@ -58,9 +59,9 @@ def test_two_workers_share_one_study_without_losing_or_duplicating_a_trial(tmp_p
     common = ["--learner", "qmix", "--seeds", "1", "--storage", storage, "--out", str(tmp_path), "--no-enqueue", *TINY]
     tune.main([*common, "--trials", "4", "--workers", "2"])
     args = tune.parse_args(common)
-    assert _finished(tune.open_study(args)) == [0, 1, 2, 3]
+    assert _finished(studies.open_study(args)) == [0, 1, 2, 3]
     tune.main([*common, "--trials", "5", "--workers", "2"])  # resume: exactly the one missing trial
-    assert _finished(tune.open_study(args)) == [0, 1, 2, 3, 4]
+    assert _finished(studies.open_study(args)) == [0, 1, 2, 3, 4]
 
 
 def test_a_late_worker_stops_at_the_studys_target(tmp_path):
@@ -69,7 +70,7 @@ def test_a_late_worker_stops_at_the_studys_target(tmp_path):
     common = ["--learner", "qmix", "--seeds", "1", "--out", str(tmp_path), "--no-enqueue", *TINY]
     tune.main([*common, "--trials", "2", "--workers", "1"])
     tune.work(tune.parse_args([*common, "--trials", "3"]), n_trials=5, worker=1)  # a share of 5, counted too early
-    assert _finished(tune.open_study(tune.parse_args(common))) == [0, 1, 2]
+    assert _finished(studies.open_study(tune.parse_args(common))) == [0, 1, 2]
 
 
 def test_the_default_out_is_outside_the_committed_docs(tmp_path, monkeypatch, untrained):
@@ -85,9 +86,9 @@ def test_the_reports_budget_is_what_the_trial_recorded(tmp_path, untrained):
     tune.main([*_quick(tmp_path, "--trials", "1", "--no-enqueue"), "--episodes", "40", "--eval-every", "20"])
     tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path)])
     assert "(trial 0; 40 episodes per seed and trial)" in (tmp_path / "qmix" / "zoo.yml").read_text()
-    study = tune.open_study(tune.parse_args(_quick(tmp_path)))
+    study = studies.open_study(tune.parse_args(_quick(tmp_path)))
     trial = study.ask()
-    tune.learner_hyperparams("qmix", trial)
+    task_spaces.learner_hyperparams("qmix", trial)
     study.tell(trial, 1.0)  # the best trial, made before trials recorded their budget
     tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path)])
     header = (tmp_path / "qmix" / "zoo.yml").read_text().splitlines()[0]
@@ -104,28 +105,28 @@ def test_a_journal_cut_by_a_kill_is_repaired(tmp_path, capsys, untrained):
     assert f"line {lines} of {lines} is not a complete record" in capsys.readouterr().out
     assert (tmp_path / "qmix" / "study.journal.0.bak").read_bytes() == original[:-7]
     tune.main(_quick(tmp_path, "--trials", "3", "--no-enqueue"))  # once failed here: JSONDecodeError on every read
-    assert len(_finished(tune.open_study(tune.parse_args(_quick(tmp_path))))) == 3
+    assert len(_finished(studies.open_study(tune.parse_args(_quick(tmp_path))))) == 3
 
 
 def test_a_killed_workers_trial_runs_again(tmp_path, capsys, untrained):
     """A trial left RUNNING by a killed worker is failed and run again, here the enqueued hand-tuned configuration
     (it once stayed RUNNING for ever, so that configuration never ran); a live worker's trial is left alone."""
     args = tune.parse_args(_quick(tmp_path, "--trials", "2"))
-    study = tune.open_study(args)
+    study = studies.open_study(args)
     for params in search_spaces.enqueued_trials("qmix"):
         study.enqueue_trial(params)
     killed, live = study.ask(), study.ask()
     for trial in (killed, live):
-        tune.learner_hyperparams("qmix", trial)
+        task_spaces.learner_hyperparams("qmix", trial)
     gone = subprocess.Popen([sys.executable, "-c", ""])
     gone.wait()
     killed.set_user_attr("worker", {"host": socket.gethostname(), "pid": gone.pid})
     live.set_user_attr("worker", {"host": socket.gethostname(), "pid": os.getpid()})
     tune.main(_quick(tmp_path, "--trials", "2"))
     assert "trials [0] were left running by killed workers" in capsys.readouterr().out
-    states = {trial.number: trial.state.name for trial in tune.open_study(args).trials}
+    states = {trial.number: trial.state.name for trial in studies.open_study(args).trials}
     assert states == {0: "FAIL", 1: "RUNNING", 2: "COMPLETE", 3: "COMPLETE"}
-    complete = [trial.params for trial in tune.open_study(args).trials if trial.state.name == "COMPLETE"]
+    complete = [trial.params for trial in studies.open_study(args).trials if trial.state.name == "COMPLETE"]
     assert HAND_TUNED in complete
 
 
@@ -134,7 +135,7 @@ def test_a_resumed_study_draws_new_configurations(tmp_path, untrained):
     drew the same configuration three times)."""
     for trials in ("1", "2", "3"):
         tune.main(_quick(tmp_path, "--trials", trials, "--no-enqueue"))
-    draws = [trial.params for trial in tune.open_study(tune.parse_args(_quick(tmp_path))).trials]
+    draws = [trial.params for trial in studies.open_study(tune.parse_args(_quick(tmp_path))).trials]
     assert len(draws) == 3 and draws[0] != draws[1] != draws[2] != draws[0]
     assert studies.sampler_seed(0, 0, 3) != studies.sampler_seed(0, 1, 2)
 
@@ -188,7 +189,7 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
     from sb3_gaxnet.reproduce.runs import build_learner
     from uav_urllc import UAVURLLCConfig
 
-    params = tune.learner_hyperparams(learner, optuna.trial.FixedTrial(trial))
+    params = task_spaces.learner_hyperparams(learner, optuna.trial.FixedTrial(trial))
     budget = tune.Budget(seeds=(0,), train=episodes, eval_every=episodes // 2, eval_episodes=2, final_episodes=4)
     reports = []
     chunked = tune.train_seeds(learner, params, budget, report=lambda step, value: reports.append(step))
@@ -201,7 +202,7 @@ def test_a_trials_runs_equal_whole_runs(learner, trial, episodes):
 
 def test_a_population_trial_trains_the_same_seeds():
     """``--population`` trains a trial's seeds as one Population: the same final returns and reports."""
-    params = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
+    params = task_spaces.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
     budget = tune.Budget(seeds=(0, 1), train=64, eval_every=32, eval_episodes=2, final_episodes=4)
     alone, together = [], []
     finals = [seed.final for seed in tune.train_seeds("qmix", params, budget, lambda step, value: alone.append((step, value)))]
@@ -235,7 +236,7 @@ def test_a_time_to_target_study_of_two_trials(tmp_path):
 
 
 def test_an_unreached_target_counts_twice_the_seconds():
-    params = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
+    params = task_spaces.learner_hyperparams("qmix", optuna.trial.FixedTrial({**HAND_TUNED, "batch_size": 32}))
     budget = tune.Budget(seeds=(0,), train=40, eval_every=20, eval_episodes=2, final_episodes=2, target=1e9)
     (seed,) = tune.train_seeds("qmix", params, budget)
     assert seed.seconds_to_target is None and seed.seconds > 0
@@ -267,13 +268,13 @@ def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
 
     recommended = load_hyperparams("gaxnet_qmix_tuned", "UAVURLLC-v0")
     start = search_spaces.COST_STARTS[1]
-    params = tune.learner_hyperparams("gaxnet", optuna.trial.FixedTrial(start), space="cost")
+    params = task_spaces.learner_hyperparams("gaxnet", optuna.trial.FixedTrial(start), space="cost")
     assert params["gradient_steps"] == 8 and params["n_envs"] == 8 and params["batch_size"] == 32
     assert params["learning_rate"] == f"lin_{start['learning_rate']!r}" and params["target_update_interval"] == 100
     rule = ("gamma", "td_lambda", "reward_transforms", "replay_buffer_class", "env_kwargs", "agent_td_coef", "mixer")
     assert {key: params[key] for key in rule} == {key: recommended[key] for key in rule}
     assert params["policy_kwargs"] == {**recommended["policy_kwargs"], "hidden_dim": 64, "attention_dim": 32}
-    qmix = tune.learner_hyperparams("qmix", optuna.trial.FixedTrial(start), space="cost")
+    qmix = task_spaces.learner_hyperparams("qmix", optuna.trial.FixedTrial(start), space="cost")
     assert qmix["policy"] == "RNNPolicy" and "attention_dim" not in qmix["policy_kwargs"]
     with pytest.raises(SystemExit):
         tune.parse_args(["--learner", "ps_ppo", "--space", "cost"])
@@ -283,3 +284,108 @@ def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
     assert "--space cost --objective time-to-target --report" in zoo  # the command that rewrites it
     entry = next(iter(yaml.safe_load(zoo).values()))
     assert entry["gamma"] == load_hyperparams("qmix_tuned", "UAVURLLC-v0")["gamma"] and entry["train_freq"] == [1, "episode"]
+
+
+MULTI_TASK = ["UAVURLLC-v0", "MPESimpleSpread-v4", "LBF-Foraging-8x8-2p-2f-coop-v3"]
+
+
+def test_a_multi_task_study_scores_one_rule_on_every_task(tmp_path):
+    """Several ``--env``: one configuration per trial trained on every task at ``--budget-scale`` times its own budget,
+    each task's IQM final return scaled between random play and its reference on the final episodes, averaged; the
+    evaluations reported task after task; a Zoo file with an entry per task."""
+    from sb3_gaxnet.reproduce.statistics import iqm
+    from sb3_gaxnet.tasks import get_task
+
+    argv = ["--learner", "qmix", "--env", *MULTI_TASK, "--budget-scale", "0.0005", "--trials", "2", "--seeds", "1"]
+    tune.main([*argv, "--workers", "1", "--out", str(tmp_path), "--eval-episodes", "1", "--final-episodes", "2"])
+    folder = tmp_path / "_".join(["qmix", *MULTI_TASK])
+    best = json.loads((folder / "best.json").read_text())
+    spent = {MULTI_TASK[0]: {"episodes": 2}, MULTI_TASK[1]: {"steps": 100}, MULTI_TASK[2]: {"steps": 500}}
+    assert best["budget"] == {"seeds": [0], "tasks": spent}
+    assert list(best["task_scores"]) == MULTI_TASK
+    assert best["score"] == [pytest.approx(np.mean(list(best["task_scores"].values())))]
+    for env_id in MULTI_TASK:
+        low, high = best["task_score_ranges"][env_id]
+        assert best["task_scores"][env_id] == pytest.approx((iqm(best["task_returns"][env_id]) - low) / (high - low))
+    uav = get_task(MULTI_TASK[0])
+    config = uav.make_config(best["constructor"][MULTI_TASK[0]]["env_kwargs"])
+    assert best["task_score_ranges"][MULTI_TASK[0]] == list(uav.score_range(config, range(FINAL_SEED, FINAL_SEED + 2)))
+    assert best["task_score_ranges"][MULTI_TASK[2]][1] == 1.0  # LBF: every food collected
+    assert set(best["constructor"][MULTI_TASK[0]]["env_kwargs"]) == {"time_feature", "shaping_separation"}
+    assert set(best["constructor"][MULTI_TASK[1]]["env_kwargs"]) == {"time_feature"}
+    study = optuna.load_study(study_name=folder.name, storage=studies.storage_of(None, tmp_path, "qmix"))
+    # reports per seed: UAV 2 episodes evaluated every 1 -> 1 (step 0); MPE 100 steps every 5 -> 19 (steps 1 to 19);
+    # LBF 500 steps every 25 -> 19 (steps 20 to 38); 8 envs step 8 joint steps at a time, so some are skipped
+    for trial in study.trials:
+        steps = sorted(trial.intermediate_values)
+        assert steps[-1] <= 38 and any(1 <= step < 20 for step in steps) and any(step >= 20 for step in steps), steps
+    zoo = yaml.safe_load((folder / "zoo.yml").read_text())
+    assert list(zoo) == MULTI_TASK and {entry["policy"] for entry in zoo.values()} == {"RNNPolicy"}
+    assert zoo[MULTI_TASK[1]]["n_timesteps"] == 200_000 and zoo[MULTI_TASK[2]]["n_timesteps"] == 1_000_000
+    assert "--env " + " ".join(MULTI_TASK) in (folder / "zoo.yml").read_text()
+    assert "task scores" in (folder / "top10.md").read_text()
+
+
+def test_a_task_neutral_draw_keeps_what_is_specific_to_a_task_where_it_is_declared():
+    trial = optuna.trial.FixedTrial({**HAND_TUNED, "shaping_coef": 1.0, "time_feature": True})
+    per_task = task_spaces.task_neutral_hyperparams("gaxnet", trial, MULTI_TASK[:2])
+    uav, spread = per_task[MULTI_TASK[0]], per_task[MULTI_TASK[1]]
+    assert uav["reward_transforms"] == {"potential_shaping": 1.0} and "reward_transforms" not in spread
+    assert uav["env_kwargs"] == {"time_feature": True, "shaping_separation": 0.0} and spread["env_kwargs"] == {
+        "time_feature": True
+    }
+    rule = ("gamma", "td_lambda", "learning_rate", "batch_size", "gradient_steps", "target_update_interval")
+    assert {key: uav[key] for key in rule} == {key: spread[key] for key in rule}
+    assert uav["policy"] == spread["policy"] == "GAXNetPolicy"
+
+
+def test_finalists_train_the_best_trials_again_at_the_full_budgets(tmp_path, monkeypatch):
+    """``--finalists K``: the K best complete trials of a multi-task study, enqueued once into ``<study>_finalists``,
+    trained at the tasks' own budgets and never pruned; the report covers both studies."""
+    scores = iter([0.0, 2.0, 1.0])  # what the finalists' runs return does not matter here
+    spent = []
+
+    def fake_train_seeds(learner, params, budget, *_):
+        spent.append(budget.train)
+        return [SeedResult(final=next(scores, 0.0), seconds=1.0, seconds_to_target=None)] * len(budget.seeds)
+
+    monkeypatch.setattr(tune, "train_seeds", fake_train_seeds)
+    argv = ["--learner", "qmix", "--env", *MULTI_TASK[:2], "--budget-scale", "0.01", "--seeds", "1", "--workers", "1"]
+    common = [*argv, "--out", str(tmp_path), "--eval-episodes", "2", "--final-episodes", "2", "--no-enqueue"]
+    tune.main([*common, "--trials", "2", "--finalists", "1", "--startup-trials", "2"])
+    args = tune.parse_args([*common, "--finalists", "1"])
+    main, final = (studies.open_study(a) for a in (args, tune.finalists_args(args)))
+    best = max(main.trials, key=lambda trial: trial.value)
+    (finalist,) = final.trials
+    assert finalist.params == best.params and finalist.user_attrs["finalist_of"] == best.number
+    assert spent == [50, 2000, 50, 2000, 5000, 200_000]  # two short trials, then the finalist at the full budgets
+    assert isinstance(final.pruner, optuna.pruners.NopPruner) and (tmp_path / final.study_name / "zoo.yml").exists()
+    tune.main([*common, "--trials", "2", "--finalists", "1"])
+    assert len(studies.open_study(tune.finalists_args(args)).trials) == 1 and len(spent) == 6  # resumed, nothing rerun
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--env", *MULTI_TASK[:2], "--objective", "time-to-target", "--target", "1"], "--objective final, --space full"),
+        (["--env", *MULTI_TASK[:2], "--episodes", "100"], "--episodes sets one task's budget"),
+        (["--env", *MULTI_TASK[:2], "--budget-scale", "0"], "--budget-scale must be > 0"),
+        (["--budget-scale", "0.5"], "are for a study of several tasks"),
+        (["--env", "UAVURLLC-v0", "UAVURLLC6-v0", "--finalists", "-1"], "--finalists >= 0"),
+    ],
+)
+def test_multi_task_options_are_checked(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        tune.parse_args(argv)
+    assert message in capsys.readouterr().err
+
+
+def test_a_task_without_a_score_reference_cannot_join_a_multi_task_study(monkeypatch, capsys):
+    import dataclasses
+
+    from sb3_gaxnet.tasks import TASKS
+
+    monkeypatch.setitem(TASKS, MULTI_TASK[1], dataclasses.replace(TASKS[MULTI_TASK[1]], score_reference=None))
+    with pytest.raises(SystemExit):
+        tune.parse_args(["--env", *MULTI_TASK[:2]])
+    assert "['MPESimpleSpread-v4'] declare no score reference" in capsys.readouterr().err

@@ -34,6 +34,11 @@ class Budget:
     env_id: str = "UAVURLLC-v0"
     target: float | None = None
 
+    @property
+    def reports_per_seed(self) -> int:
+        """The evaluations of a seed reported to the pruner: those before the end of its run."""
+        return math.ceil(self.train / self.eval_every) - 1
+
 
 class SeedResult(NamedTuple):
     """A seed's run: its final greedy return, its training seconds (evaluations excluded, one torch thread), and
@@ -69,7 +74,7 @@ def train_seeds(
     torch.set_num_threads(1)
     task = get_task(budget.env_id)
     config = task.make_config(params.get("env_kwargs") or {})
-    per_seed = math.ceil(budget.train / budget.eval_every) - 1  # evaluations before the end
+    per_seed = budget.reports_per_seed
 
     def evaluations(i: int, model, actor, entries: int, clock: TrainingClock | None = None) -> PeriodicEvaluation:
         reached: list[float] = []
