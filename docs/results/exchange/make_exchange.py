@@ -92,10 +92,12 @@ def main() -> None:
         for learner in LEARNERS
         for seed in range(args.seeds)
     }
-    if not args.aggregate_only:  # the slowest cells first: six UAVs, GAXNet
-        todo = sorted(
-            (spec for spec in specs.values() if not check_done(spec)), key=lambda s: (s.variant != "uav6", s.learner)
-        )
+    if not args.aggregate_only:
+        # cell after cell, so that a partial study has whole cells: those already begun, then the smallest radius
+        # first, six UAVs before four (where the greedy chase is furthest from the ceiling); seed after seed in a cell
+        begun = {key[:2] for key, spec in specs.items() if check_done(spec)}
+        order = sorted(specs, key=lambda k: (k[:2] not in begun, k[1], -k[0], k[3], list(LEARNERS).index(k[2])))
+        todo = [specs[key] for key in order if not check_done(specs[key])]
         print(f"{len(todo)} of {len(specs)} runs to train", flush=True)
         run_all(todo, args.workers, run_one)
 
