@@ -216,7 +216,9 @@ class Population:
             for i, model in enumerate(models):
                 model.policy.optimizer.zero_grad()
                 for parameter, gradient in zip(model.trained_parameters(), gradients):
-                    parameter.grad = gradient[i]
+                    # in the parameter's layout, as autograd leaves a gradient: the mapped gradients of the mixer's
+                    # weights come transposed, and Adam's fused step reads a gradient as laid out like its parameter
+                    parameter.grad = th.empty_like(parameter).copy_(gradient[i])
                 model.apply_gradients(batches[i], LossParts(*(part[i] for part in parts)), stats[i])
         for model, model_stats in zip(models, stats):
             model.end_update(gradient_steps, model_stats)

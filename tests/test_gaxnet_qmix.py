@@ -166,6 +166,19 @@ def test_policy_kwargs(policy_kwargs):
         assert model.q_net.f_own.in_features == 10 + 4  # own features + one-hot agent id
 
 
+@pytest.mark.parametrize(
+    "optimizer_kwargs, fused",
+    [(None, True), ({"eps": 1e-5}, True), ({"foreach": True}, None), ({"fused": False}, False)],
+)
+def test_adam_is_fused_unless_the_user_chooses(optimizer_kwargs, fused):
+    model = _small_model("RNNPolicy", policy_kwargs={"optimizer_kwargs": optimizer_kwargs})
+    group = model.policy.optimizer.param_groups[0]
+    assert group["fused"] == fused
+    assert group["eps"] == (optimizer_kwargs or {}).get("eps", 1e-8)
+    model.learn(100)
+    assert model.n_updates > 0
+
+
 def test_td_lambda_zero_gives_one_step_targets():
     model = _small_model("RNNPolicy")
     model.learn(200)
