@@ -67,7 +67,7 @@ def test_shaping_drops_the_potential_after_a_termination():
     np.testing.assert_allclose(_training_rewards(model, batch).flatten().numpy(), [phi - phi, 0.0 - phi])
 
 
-def test_a_transform_uses_the_term_its_env_declares_or_needs_one():
+def test_a_transform_uses_the_term_its_env_declares_or_needs_one(tmp_path):
     model = GAXNetQMIX(
         "RNNPolicy", make_uav_vec_env(2, seed=0, shaping_separation=2.0), reward_transforms={"potential_shaping": 1.0}
     )
@@ -78,6 +78,17 @@ def test_a_transform_uses_the_term_its_env_declares_or_needs_one():
     with pytest.raises(ValueError, match=r"PotentialShaping\(1\.0\) needs a shaping_potential: pass term="):
         GAXNetQMIX("RNNPolicy", no_terms, reward_transforms={"potential_shaping": 1.0})
     GAXNetQMIX("RNNPolicy", no_terms, reward_transforms={"potential_shaping": 0.0})  # off: no term needed
+    shaped = GAXNetQMIX("RNNPolicy", make_uav_vec_env(1, seed=0), reward_transforms={"potential_shaping": 1.0}, batch_size=2)
+    shaped.learn(60)
+    shaped.save(tmp_path / "shaped")
+    loaded = GAXNetQMIX.load(tmp_path / "shaped")  # to act: no env, so no term yet
+    assert loaded.learning_rule.transforms[0].term is None
+    loaded.predict(make_uav_vec_env(1, seed=1).reset(), episode_start=np.ones(1, dtype=bool))
+    loaded.set_env(make_uav_vec_env(1, seed=1))  # an env binds it, and training goes on
+    assert isinstance(loaded.learning_rule.transforms[0].term, DistancePotential)
+    loaded.learn(40)
+    with pytest.raises(ValueError, match=r"PotentialShaping\(1\.0\) needs a shaping_potential"):
+        loaded.set_env(VecEnvWithout(make_uav_vec_env(1, seed=0), ("shaping_potential",)))
     for bad in (-1, float("nan"), float("inf"), "1"):
         with pytest.raises(ValueError, match=rf"the training_cost coefficient must be a finite number >= 0, got {bad!r}"):
             TrainingCost(bad)

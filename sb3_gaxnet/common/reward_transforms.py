@@ -60,11 +60,14 @@ class RewardTransform:
         return f"{type(self).__name__}({self.coef}{term})"
 
     def bind(self, env: Any) -> RewardTransform:
-        """This transform with its term: the one given, else the one ``env`` (a ``VecEnv`` or None) declares.
+        """This transform with its term: the one given, else the one ``env`` (a ``VecEnv`` or None) declares. Without
+        an env (a model loaded to act) the term stays unknown until the model gets one (``set_env``).
 
-        :raises ValueError: the coefficient is > 0 and there is no term
+        :raises ValueError: the coefficient is > 0 and there is no term: none given, and ``env`` declares none
         """
-        term = self.term if self.term is not None or env is None else declared_attribute(env, self.declared)
+        if self.term is None and env is None:
+            return self
+        term = self.term if self.term is not None else declared_attribute(env, self.declared)
         if term is None and self.coef > 0:
             raise ValueError(
                 f"{self!r} needs a {self.declared}: pass term=..., or use an env that declares one (a {self.declared} "

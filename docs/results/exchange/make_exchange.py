@@ -7,7 +7,10 @@ It trains the runs it lacks (``--workers`` processes; resumable: a finished run 
 ``results.csv`` (``n_uavs, observation_radius, learner, seeds, return, return_low, return_high, collisions``: the IQM
 over seeds of each seed's final return with its 95 % bootstrap interval, and the mean collisions per episode),
 ``gains.csv`` (GAXNet minus attention per cell: the mean over seeds of the paired difference, same seeds, with its
-interval) and ``exchange.png``. Runs go to ``--runs``, tables to ``--out``; both default outside ``docs/``.
+interval), ``seen.csv`` (per cell, GAXNet's greedy policy, the mean over its seeds: the fraction of UAV pairs in
+view, the share of the exchanged representations' mass on pairs out of view, and their spread across episodes; see
+:func:`what_is_seen`) and ``exchange.png``. Runs go to
+``--runs``, tables to ``--out``; both default outside ``docs/``.
 
 Run from the repository root:
 python docs/results/exchange/make_exchange.py --runs benchmark_runs_exchange --out docs/results/exchange
@@ -71,6 +74,20 @@ def references(n_uavs: int, radius: float) -> dict[str, tuple[float, float]]:
     }
 
 
+def what_is_seen(spec: RunSpec) -> tuple[float, float, float]:
+    """A finished GAXNet run's greedy policy on the final evaluation's episodes: the fraction of (UAV, other UAV) pairs
+    in view; the share of the exchanged representations' mass (sum of |wbar|) on pairs out of view, where a message is
+    all a UAV has of the other; and how much a representation differs between episodes (its standard deviation over
+    the episodes, at each slot and pair, averaged): near 0, the messages carry nothing about the episode."""
+    from sb3_gaxnet import GAXNetQMIX
+    from sb3_gaxnet.evaluation import evaluate
+
+    config = get_task(env_id_of(spec.variant)).make_config(spec.hyperparams().get("env_kwargs") or {})
+    result = evaluate(GAXNetQMIX.load(spec.path / "model.zip", device="cpu"), FINAL_EPISODES, FINAL_SEED, config=config)
+    in_view, mass = result.observable[:, :-1], np.abs(result.sr)  # the view each step's action was chosen from
+    return float(in_view.mean()), float((mass * (1.0 - in_view)).sum() / mass.sum()), float(result.sr.std(axis=0).mean())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
@@ -101,7 +118,7 @@ def main() -> None:
         print(f"{len(todo)} of {len(specs)} runs to train", flush=True)
         run_all(todo, args.workers, run_one)
 
-    rows, gains = [], []
+    rows, gains, seen = [], [], []
     for n, radius in cells(args):
         finals: dict[str, dict[int, tuple[float, float]]] = {}
         for learner in LEARNERS:
@@ -118,6 +135,9 @@ def main() -> None:
                 rows.append([n, radius, LEARNERS[learner], len(done), iqm(returns), low, high, collisions])
         for label, (value, collisions) in references(n, radius).items():
             rows.append([n, radius, label, "-", value, value, value, collisions])
+        views = [what_is_seen(specs[n, radius, "gaxnet", seed]) for seed in sorted(finals.get("gaxnet", {}))]
+        if views:
+            seen.append([n, radius, len(views), *np.mean(views, axis=0)])
         paired = sorted(set(finals.get("gaxnet", {})) & set(finals.get("attention", {})))
         if paired:
             differences = [finals["gaxnet"][seed][0] - finals["attention"][seed][0] for seed in paired]
@@ -127,6 +147,11 @@ def main() -> None:
     header = ["n_uavs", "observation_radius", "learner", "seeds", "return", "return_low", "return_high", "collisions"]
     write_csv(args.out / "results.csv", header, rows)
     write_csv(args.out / "gains.csv", ["n_uavs", "observation_radius", "seeds", "gain", "gain_low", "gain_high"], gains)
+    write_csv(
+        args.out / "seen.csv",
+        ["n_uavs", "observation_radius", "seeds", "pairs_in_view", "sr_mass_out_of_view", "sr_std_across_episodes"],
+        seen,
+    )
     plot(rows, args.out / "exchange.png", args)
     print("| N | radius (m) | learner | seeds | return [95 % CI] | collisions |\n| --- | --- | --- | --- | --- | --- |")
     for n, radius, label, seeds, value, low, high, collisions in rows:
@@ -134,6 +159,10 @@ def main() -> None:
     print("\n| N | radius (m) | seeds | gain of exchange [95 % CI] |\n| --- | --- | --- | --- |")
     for n, radius, seeds, gain, low, high in gains:
         print(f"| {n} | {radius:g} | {seeds} | {gain:+.2f} [{low:+.2f}, {high:+.2f}] |")
+    print("\n| N | radius (m) | GAXNet seeds | pairs in view | SR mass out of view | SR std across episodes |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for n, radius, seeds, in_view, out_of_view, spread in seen:
+        print(f"| {n} | {radius:g} | {seeds} | {in_view:.3f} | {out_of_view:.3f} | {spread:.3f} |")
     print(f"wrote {args.out}")
 
 
