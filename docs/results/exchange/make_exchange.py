@@ -182,15 +182,18 @@ def plot(rows: list[list], path: Path, args: argparse.Namespace) -> None:
 
     fig, axes = plt.subplots(2, len(args.n_uavs), figsize=(5 * len(args.n_uavs), 7), squeeze=False, sharex=True)
     for column, n in enumerate(args.n_uavs):
-        for label in [*LEARNERS.values(), "greedy chase", "ceiling"]:
+        for index, label in enumerate([*LEARNERS.values(), "greedy chase", "ceiling"]):
             points = sorted((r[1], r[4], r[5], r[6], r[7]) for r in rows if r[0] == n and r[2] == label)
             if not points:
                 continue
             radius, value, low, high, collisions = map(np.array, zip(*points))
             style = "--" if label in ("greedy chase", "ceiling") else "-o"
-            axes[0, column].errorbar(radius, value, yerr=[value - low, high - value], fmt=style, capsize=3, label=label)
+            color = f"C{index}"  # a learner keeps its colour in every panel, whichever cells it has
+            axes[0, column].errorbar(
+                radius, value, yerr=[value - low, high - value], fmt=style, capsize=3, label=label, color=color
+            )
             if label != "ceiling":
-                axes[1, column].plot(radius, collisions, style, label=label)
+                axes[1, column].plot(radius, collisions, style, label=label, color=color)
         axes[0, column].set_title(f"{n} UAVs")
         axes[0, column].set_ylabel("final return (IQM over seeds, 95 % CI)")
         axes[1, column].set_ylabel("collisions per episode")
