@@ -9,8 +9,8 @@ over seeds of each seed's final return with its 95 % bootstrap interval, and the
 ``gains.csv`` (GAXNet minus attention per cell: the mean over seeds of the paired difference, same seeds, with its
 interval), ``seen.csv`` (per cell, GAXNet's greedy policy, the mean over its seeds: the fraction of UAV pairs in
 view, the share of the exchanged representations' mass on pairs out of view, and their spread across episodes; see
-:func:`what_is_seen`) and ``exchange.png``. Runs go to
-``--runs``, tables to ``--out``; both default outside ``docs/``.
+:func:`what_is_seen`) and ``exchange.png``. Runs go to ``--runs``, tables to ``--out``; both default outside
+``docs/``.
 
 Run from the repository root:
 python docs/results/exchange/make_exchange.py --runs benchmark_runs_exchange --out docs/results/exchange
@@ -82,8 +82,8 @@ def what_is_seen(spec: RunSpec) -> tuple[float, float, float]:
     from sb3_gaxnet import GAXNetQMIX
     from sb3_gaxnet.evaluation import evaluate
 
-    config = get_task(env_id_of(spec.variant)).make_config(spec.hyperparams().get("env_kwargs") or {})
-    result = evaluate(GAXNetQMIX.load(spec.path / "model.zip", device="cpu"), FINAL_EPISODES, FINAL_SEED, config=config)
+    model = GAXNetQMIX.load(spec.path / "model.zip", device="cpu")
+    result = evaluate(model, FINAL_EPISODES, FINAL_SEED, config=spec.config())
     in_view, mass = result.observable[:, :-1], np.abs(result.sr)  # the view each step's action was chosen from
     return float(in_view.mean()), float((mass * (1.0 - in_view)).sum() / mass.sum()), float(result.sr.std(axis=0).mean())
 
@@ -112,9 +112,10 @@ def main() -> None:
     if not args.aggregate_only:
         # cell after cell, so that a partial study has whole cells: those already begun, then the smallest radius
         # first, six UAVs before four (where the greedy chase is furthest from the ceiling); seed after seed in a cell
-        begun = {key[:2] for key, spec in specs.items() if check_done(spec)}
+        done = {key for key, spec in specs.items() if check_done(spec)}
+        begun = {key[:2] for key in done}
         order = sorted(specs, key=lambda k: (k[:2] not in begun, k[1], -k[0], k[3], list(LEARNERS).index(k[2])))
-        todo = [specs[key] for key in order if not check_done(specs[key])]
+        todo = [specs[key] for key in order if key not in done]
         print(f"{len(todo)} of {len(specs)} runs to train", flush=True)
         run_all(todo, args.workers, run_one)
 
