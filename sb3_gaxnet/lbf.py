@@ -85,12 +85,13 @@ def foraging_pair_features(own: np.ndarray, n: int, n_agents: int = 2) -> tuple[
     return relative, seen
 
 
-def make_foraging(reward: str = "sum", pair_features: bool = True, time_feature: bool = False) -> PettingZooJointEnv:
+def make_foraging(reward: str = "sum", pair_features: bool = True, time_feature: bool = True) -> PettingZooJointEnv:
     """LBF's ``Foraging-8x8-2p-2f-coop-v3`` as a joint env (the entry point of :data:`FORAGING_ID`).
 
     :param reward: how the agents' rewards become the team reward: ``"sum"`` (LBF's usual return), ``"mean"``
     :param pair_features: give the attention policies the other agent's relative position and level
-    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``)
+    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``;
+        default True; False: the env's own observation)
     """
     pairs = foraging_pair_features if pair_features else None
     return PettingZooJointEnv(ForagingParallelEnv(), pair_features=pairs, reward=reward, time_feature=time_feature)

@@ -42,7 +42,7 @@ def make_simple_spread(
     reward: str = "sum",
     pair_features: bool = True,
     render_mode: str | None = None,
-    time_feature: bool = False,
+    time_feature: bool = True,
 ) -> PettingZooJointEnv:
     """``mpe2.simple_spread_v4`` with discrete actions, wrapped by :class:`~sb3_gaxnet.PettingZooJointEnv`
     (the entry point of :data:`SIMPLE_SPREAD_ID`).
@@ -54,7 +54,8 @@ def make_simple_spread(
     :param pair_features: give the attention policies the other agents' relative positions
         (:func:`spread_pair_features`); ``False``: each agent's own observation only
     :param render_mode: mpe2's (``"rgb_array"`` or ``None``)
-    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``)
+    :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``;
+        default True; False: the env's own observation)
     """
     try:
         from mpe2 import simple_spread_v4
@@ -75,3 +76,18 @@ def register_envs() -> None:
 
     if SIMPLE_SPREAD_ID not in registry:
         register(id=SIMPLE_SPREAD_ID, entry_point="sb3_gaxnet.mpe:make_simple_spread")
+
+
+class FixedAssignmentPolicy:
+    """MPE cooperative navigation's scripted reference: agent i moves towards landmark i, with no
+    coordination (-36.6 on the 100 final episodes), braking with its velocity. It reads each agent's own
+    ``simple_spread`` observation (velocity, position, landmarks relative, ...; the layout above) and
+    takes MPE's discrete moves (0 stay, 1 -x, 2 +x, 3 -y, 4 +y)."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        own = observation["own"]  # (B, N, 6N)
+        n = own.shape[1]
+        target = np.stack([own[:, i, 4 + 2 * i : 6 + 2 * i] for i in range(n)], axis=1) - 0.5 * own[..., 0:2]
+        along_x = np.abs(target[..., 0]) > np.abs(target[..., 1])
+        actions = np.where(along_x, np.where(target[..., 0] > 0, 2, 1), np.where(target[..., 1] > 0, 4, 3))
+        return np.where(np.abs(target).max(axis=-1) < 0.05, 0, actions), None

@@ -47,6 +47,7 @@ SuperSuit is an optional dependency (``pip install -c constraints.txt -e ".[base
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -303,23 +304,29 @@ def flat_observations(observation: dict[str, np.ndarray]) -> np.ndarray:
 
 
 class SharedPolicyActor:
-    """Runs one shared per-agent policy (e.g. PS-PPO's) on the joint observation of ``UAVURLLC-v0``.
+    """Runs one shared per-agent policy (e.g. PS-PPO's) on a joint observation (``UAVURLLC-v0``'s by default).
 
     It has SB3's ``predict`` signature, so ``evaluate_policy(SharedPolicyActor(model), UAVURLLCVecEnv(8))``
-    and the package's evaluation code work unchanged. Every agent acts on its own flat observation
-    (:func:`flat_observations`), exactly what it saw in the PettingZoo env during training, normalised
-    with the model's ``VecNormalize`` statistics if it was trained with ``normalize=True``. A
-    :class:`StateCriticPolicy` gets zeros where the state goes: its actor does not read them, so
-    acting is decentralised.
+    and the package's evaluation code work unchanged. Every agent acts on its own observation as the
+    per-agent env gave it during training (``per_agent``: :func:`flat_observations` for the UAV task's
+    PettingZoo env, :func:`~sb3_gaxnet.common.agent_vec_env.own_observations` for
+    :class:`~sb3_gaxnet.common.agent_vec_env.AgentVecEnv`), normalised with the model's
+    ``VecNormalize`` statistics if it was trained with ``normalize=True``. A :class:`StateCriticPolicy`
+    gets zeros where the state goes: its actor does not read them, so acting is decentralised.
 
     :param model: a trained SB3 model or policy over the flat per-agent ``Box(D)`` observation
+    :param per_agent: the per-agent observations ``(..., N, D)`` of a joint observation
     """
 
-    def __init__(self, model: BaseAlgorithm | BasePolicy) -> None:
+    def __init__(
+        self,
+        model: BaseAlgorithm | BasePolicy,
+        per_agent: Callable[[dict[str, np.ndarray]], np.ndarray] = flat_observations,
+    ) -> None:
         space = model.observation_space
         if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 1):
             raise ValueError(f"model must take a flat per-agent Box(D) observation, got observation space {space}")
-        self.model = model
+        self.model, self.per_agent = model, per_agent
         policy = model.policy if isinstance(model, BaseAlgorithm) else model
         self.normalizer = model.get_vec_normalize_env() if isinstance(model, BaseAlgorithm) else None
         self.input_dim = int(space.shape[0])
@@ -340,7 +347,7 @@ class SharedPolicyActor:
         :param deterministic: take the policy's most likely actions
         :return: int64 actions ``(B, N)`` or ``(N,)``, and ``None`` for the state
         """
-        flat = flat_observations(observation)
+        flat = self.per_agent(observation)
         if flat.ndim not in (2, 3):
             raise ValueError(
                 f"expected a joint observation (N, ...) or (B, N, ...), got own of shape {np.shape(observation['own'])}"
@@ -348,8 +355,7 @@ class SharedPolicyActor:
         if flat.shape[-1] != self.obs_dim:
             raise ValueError(
                 f"the model takes per-agent observations of size {self.obs_dim}, but this joint observation gives "
-                f"{flat.shape[-1]} (own {np.shape(observation['own'])}, others {np.shape(observation['others'])}); "
-                "was it trained with another number of UAVs?"
+                f"{flat.shape[-1]} (own {np.shape(observation['own'])}); was it trained with another number of agents?"
             )
         inputs = flat.reshape(-1, self.obs_dim)
         if self.input_dim > self.obs_dim:  # the state columns of a StateCriticPolicy, which its actor ignores

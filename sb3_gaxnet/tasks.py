@@ -13,9 +13,9 @@ Registered here:
   chase and random play, :func:`sb3_gaxnet.evaluation.evaluate` with its URLLC measures, budgets in
   episodes of 20 slots, a time-to-target threshold of 26;
 * MPE's cooperative navigation, ``MPESimpleSpread-v4`` (the ``mpe`` extra), with random play and the
-  scripted :class:`FixedAssignmentPolicy`, and LBF's ``LBF-Foraging-8x8-2p-2f-coop-v3`` (the ``lbf``
-  extra), with random play: tasks of :func:`joint_env_task` (returns only, budgets in joint env steps, no
-  PPO face, no threshold). An extra is imported when its env is first made, so an uninstalled one fails
+  scripted :class:`~sb3_gaxnet.mpe.FixedAssignmentPolicy`, and LBF's ``LBF-Foraging-8x8-2p-2f-coop-v3`` (the ``lbf``
+  extra), with random play: tasks of :func:`joint_env_task` (returns only, budgets in joint env steps, PPO on
+  the agents' ``own`` observations, no threshold). An extra is imported when its env is first made, so an uninstalled one fails
   only where its task is used, with an error naming the extra.
 
 A task of your own is a Gymnasium id of a joint env (a PettingZoo parallel env in
@@ -35,12 +35,13 @@ from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
 import uav_urllc
+from sb3_gaxnet.common.agent_vec_env import AgentVecEnv, own_observations
 from sb3_gaxnet.evaluation import EvaluationResult, RandomPolicy, evaluate
 from sb3_gaxnet.lbf import FORAGING_ID
-from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
+from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID, FixedAssignmentPolicy
 from uav_urllc import ClairvoyantPolicy, GreedyChasePolicy, UAVURLLCConfig, UAVURLLCVecEnv, upper_bounds
 
 #: Anything with SB3's ``predict(observation, state, episode_start, deterministic)`` on the joint observation.
@@ -330,10 +331,28 @@ def _joint_evaluate(env_id: str, policy: Policy, episodes: int, seed: int, confi
     return EpisodeReturns(config, evaluate_returns(policy, env_id, episodes, seed, config))
 
 
-def _joint_vec_env(env_id: str, n_envs: int, config: dict[str, Any], seed: int, monitor_file: str | None) -> VecEnv:
+def _joint_copies(env_id: str, n_envs: int, config: dict[str, Any], seed: int) -> DummyVecEnv:
     venv = DummyVecEnv([lambda: gym.make(env_id, **config)] * n_envs)
     venv.seed(seed)  # copy i's first episode has seed + i
-    return VecMonitor(venv, filename=monitor_file)
+    return venv
+
+
+def _joint_vec_env(env_id: str, n_envs: int, config: dict[str, Any], seed: int, monitor_file: str | None) -> VecEnv:
+    return VecMonitor(_joint_copies(env_id, n_envs, config, seed), filename=monitor_file)
+
+
+def _joint_ppo_env(
+    env_id: str, n_envs: int, config: dict[str, Any], seed: int, monitor_file: str | None, *, with_state: bool, normalize: bool
+) -> VecEnv:
+    """PPO's per-agent env of a joint env task: :class:`~sb3_gaxnet.common.agent_vec_env.AgentVecEnv` over its copies."""
+    venv = VecMonitor(AgentVecEnv(_joint_copies(env_id, n_envs, config, seed), with_state=with_state), monitor_file)
+    return VecNormalize(venv, norm_obs=True, norm_reward=False) if normalize else venv
+
+
+def _own_observation_actor(model) -> Policy:
+    from sb3_gaxnet.ps_ppo import SharedPolicyActor
+
+    return SharedPolicyActor(model, own_observations)
 
 
 def _joint_random(env_id: str, config: dict[str, Any], seed: int, episodes: range) -> RandomPolicy:
@@ -347,6 +366,7 @@ def _joint_random(env_id: str, config: dict[str, Any], seed: int, episodes: rang
 #: The default budgets of :func:`joint_env_task` (MPE's 200 000 steps are 8 000 episodes of 25 steps).
 JOINT_BUDGET = RunBudget(train=200_000, eval_every=10_000, eval_episodes=32, final_episodes=100)
 JOINT_SMOKE = RunBudget(train=400, eval_every=200, eval_episodes=2, final_episodes=2)
+JOINT_PPO_SMOKE = (("n_steps", 16), ("batch_size", 32))
 
 
 def joint_env_task(
@@ -358,14 +378,17 @@ def joint_env_task(
     smoke: RunBudget = JOINT_SMOKE,
     env_options: Mapping[str, tuple[Any, ...]] | None = None,
     score_reference: str | float | None = None,
+    ppo: bool = True,
 ) -> Task:
     """A task of a registered Gymnasium id of a joint env (``Dict`` observation with ``own``,
     ``MultiDiscrete`` actions, a team reward: a PettingZoo env in :class:`~sb3_gaxnet.PettingZooJointEnv`).
 
     Its value learners train on ``DummyVecEnv`` copies of ``gym.make(env_id, **env_kwargs)``; it is evaluated
     on returns only (:func:`evaluate_returns`, :class:`EpisodeReturns`); its budgets count joint env steps
-    (the defaults: 200 000 steps, an evaluation of 32 episodes every 10 000, 100 final episodes); it has no
-    PPO face. Its references are uniformly random play and ``references``.
+    (the defaults: 200 000 steps, an evaluation of 32 episodes every 10 000, 100 final episodes). PS-PPO and
+    MAPPO train on its per-agent env (:class:`~sb3_gaxnet.common.agent_vec_env.AgentVecEnv`: each agent observes its ``own``
+    features, with the joint ``state`` for MAPPO's critic). Its references are uniformly random play and
+    ``references``.
 
     :param env_id: the Gymnasium id (registered with ``gymnasium.register``)
     :param references: more reference policies, by name
@@ -375,6 +398,7 @@ def joint_env_task(
     :param smoke: the budget of ``--smoke``
     :param env_options: the env options a tuning study searches, with their choices (none by default)
     :param score_reference: what scores 1 in a multi-task study (:attr:`Task.score_reference`)
+    :param ppo: whether the PPO learners run on it (False: no PPO face)
     """
     return Task(
         env_id=env_id,
@@ -391,26 +415,12 @@ def joint_env_task(
         zoo_fallback=zoo_fallback,
         env_options=env_options or {},
         score_reference=score_reference,
+        ppo=PPOFace(functools.partial(_joint_ppo_env, env_id), _own_observation_actor, JOINT_PPO_SMOKE) if ppo else None,
     )
 
 
 #: The env options of the PettingZoo tasks of this package that a study searches (``PettingZooJointEnv``'s).
 PETTINGZOO_OPTIONS = {"time_feature": (False, True)}
-
-
-class FixedAssignmentPolicy:
-    """MPE cooperative navigation's scripted reference: agent i moves towards landmark i, with no
-    coordination (-36.6 on the 100 final episodes), braking with its velocity. It reads each agent's own
-    ``simple_spread`` observation (velocity, position, landmarks relative, ...; :mod:`sb3_gaxnet.mpe`) and
-    takes MPE's discrete moves (0 stay, 1 -x, 2 +x, 3 -y, 4 +y)."""
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        own = observation["own"]  # (B, N, 6N)
-        n = own.shape[1]
-        target = np.stack([own[:, i, 4 + 2 * i : 6 + 2 * i] for i in range(n)], axis=1) - 0.5 * own[..., 0:2]
-        along_x = np.abs(target[..., 0]) > np.abs(target[..., 1])
-        actions = np.where(along_x, np.where(target[..., 0] > 0, 2, 1), np.where(target[..., 1] > 0, 4, 3))
-        return np.where(np.abs(target).max(axis=-1) < 0.05, 0, actions), None
 
 
 for _env_id in uav_urllc.JOINT_ENV_IDS:

@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_gaxnet  # noqa: F401
 from sb3_gaxnet import QMIX, AttentionPolicy, GAXNetPolicy, GAXNetQMIX, RNNPolicy
+from sb3_gaxnet.common.buffers import PrioritizedEpisodeReplayBuffer
 from sb3_gaxnet.common.spaces import pair_transpose_index
 from sb3_gaxnet.common.value_cache import EpisodeValueCache
 from sb3_gaxnet.gaxnet_qmix.targets import td_lambda_targets
@@ -30,7 +31,23 @@ def _small_model(policy="GAXNetPolicy", env=None, seed=0, **kwargs):
 def test_env_id_as_the_only_positional_argument():
     model = GAXNetQMIX("UAVURLLC-v0")
     assert isinstance(model.policy, GAXNetPolicy) and model.n_envs == 1
-    assert model.batch_size == 64 and model.learning_rate == 8e-4 and model.mixer == "qmix"
+    assert model.batch_size == 64 and model.mixer == "qmix"
+
+
+def test_the_defaults_are_the_recommended_rule_on_any_number_of_envs():
+    one, eight = GAXNetQMIX("UAVURLLC-v0"), QMIX(make_uav_vec_env(8))
+    for model in (one, eight):
+        assert (model.learning_rate(1.0), model.learning_rate(0.5), model.learning_rate(0.0)) == (2e-3, 1e-3, 0.0)
+        assert isinstance(model.replay_buffer, PrioritizedEpisodeReplayBuffer) and model.replay_buffer.alpha == 0.6
+        assert (model.td_lambda, model.target_update_interval, model.agent_td_coef) == (0.5, 100, 1.0)
+        assert (model.exploration_schedule(1.0), model.exploration_schedule(0.95)) == (1.0, 0.05)
+        assert model.policy.q_net.dueling and not model.policy.share_parameters
+        (shaping,) = model.learning_rule.transforms  # the potential the UAV task declares, at 1
+        assert shaping.name == "potential_shaping" and shaping.coef == 1.0 and shaping.term is not None
+    # two updates per episode collected: a rollout is one episode of each env
+    assert (one.gradient_steps, eight.gradient_steps) == (2, 16)
+    assert GAXNetQMIX("UAVURLLC-v0", train_freq=(40, "step")).gradient_steps == 4  # 40 steps = 2 episodes of 20
+    assert GAXNetQMIX("UAVURLLC-v0", gradient_steps=3).gradient_steps == 3
 
 
 def test_sb3_argument_order_and_keywords():

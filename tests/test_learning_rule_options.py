@@ -17,6 +17,18 @@ from uav_urllc.core import agent_rewards
 from uav_urllc.shaping import CollisionCost, DistancePotential
 
 TINY = {"batch_size": 4, "buffer_size": 50}
+#: The paper's learning rule (the constructors' defaults before 0.2.0).
+PAPER_RULE = {
+    "learning_rate": 8e-4,
+    "gradient_steps": 1,
+    "td_lambda": 0.0,
+    "target_update_interval": 200,
+    "exploration_initial_eps": 0.3,
+    "exploration_fraction": 0.2,
+    "agent_td_coef": 0.0,
+    "replay_buffer_class": None,
+    "policy_kwargs": {"dueling": False},
+}
 
 
 def first_feature(observation):
@@ -97,6 +109,24 @@ def test_a_transform_uses_the_term_its_env_declares_or_needs_one(tmp_path):
     with pytest.raises(ValueError, match="each transform once"):
         make_reward_transforms([TrainingCost(1.0), TrainingCost(2.0)])
     assert make_reward_transforms(None) == ()
+    with pytest.raises(ValueError, match=r"reward_transforms must be 'declared', a mapping .* got 'shaping'"):
+        make_reward_transforms("shaping")
+
+
+def test_the_default_transforms_are_on_where_the_env_declares_their_term(tmp_path):
+    (declared,) = make_reward_transforms("declared")
+    assert isinstance(declared, PotentialShaping) and declared.coef == 1.0 and declared.where_declared
+    (shaping,) = GAXNetQMIX("RNNPolicy", make_uav_vec_env(1, seed=0)).learning_rule.transforms  # the default
+    assert shaping.coef == 1.0 and isinstance(shaping.term, DistancePotential)
+    plain = GAXNetQMIX("RNNPolicy", VecEnvWithout(make_uav_vec_env(1, seed=0), ("shaping_potential",)), batch_size=2)
+    (off,) = plain.learning_rule.transforms  # no potential declared: off, not refused
+    assert (off.coef, off.term, plain.loss_coefficients()["potential_shaping"]) == (0.0, None, 0.0)
+    plain.learn(60)
+    batch = plain.replay_buffer.sample(2)
+    th.testing.assert_close(training_rewards(batch, plain.learning_rule.transforms, plain.loss_coefficients()), batch.rewards)
+    plain.save(tmp_path / "plain")  # what was asked for is saved, so an env that declares a potential turns it on
+    (again,) = GAXNetQMIX.load(tmp_path / "plain", env=make_uav_vec_env(1, seed=0)).learning_rule.transforms
+    assert again.coef == 1.0 and isinstance(again.term, DistancePotential)
 
 
 class VecEnvWithout(VecEnvWrapper):
@@ -147,7 +177,8 @@ def test_the_separation_term_of_the_potential():
     plain = -np.maximum(distance - config.urllc_range, 0) / config.grid_size
     inside = np.array([clearance - 500, clearance - 500, clearance - 600, clearance - 600])  # each UAV sees its partner
     assert clearance > 600
-    np.testing.assert_allclose(DistancePotential(UAVURLLCConfig()).per_agent(obs), plain, rtol=1e-5)
+    np.testing.assert_allclose(DistancePotential(UAVURLLCConfig(shaping_separation=0.0)).per_agent(obs), plain, rtol=1e-5)
+    assert DistancePotential(UAVURLLCConfig()).separation == 5.0  # the default: the recommended rule's weight
     expected = plain - 2.0 * inside / config.grid_size
     np.testing.assert_allclose(DistancePotential(config).per_agent(obs), expected, rtol=1e-5, atol=1e-6)
     tensors = {key: th.as_tensor(value) for key, value in obs.items()}
@@ -288,7 +319,7 @@ def test_the_replay_stores_each_agents_reward_from_the_env():
     stored = slice(0, buffer.n_episodes)
     np.testing.assert_allclose(buffer.agent_rewards[stored].sum(-1), buffer.rewards[stored], atol=1e-5)
     assert np.abs(buffer.agent_rewards[stored]).sum() > 0
-    assert _collected(0.0).replay_buffer.agent_rewards is None  # stored only when trained on
+    assert _collected(0.0, agent_td_coef=0.0).replay_buffer.agent_rewards is None  # stored only when trained on
 
 
 def test_per_agent_shaping_adds_gamma_phi_n_next_minus_phi_n():
@@ -360,7 +391,7 @@ def test_the_huber_loss_is_the_squared_error_near_the_target_and_linear_beyond()
     assert squared.item() == pytest.approx((0.25 + 9.0 + 4.0) / 3)
     assert huber.item() == pytest.approx((0.25 + (2 * 3.0 - 1) + (2 * 2.0 - 1)) / 3)  # linear beyond delta
     th.testing.assert_close(errors, same_errors)
-    model = _collected(0.0, huber_delta=0.1)
+    model = _collected(0.0, huber_delta=0.1, agent_td_coef=0.0, replay_buffer_class=None)  # the TD loss alone
     batch = model.replay_buffer.sample(4)
     loss = model.compute_loss(batch)
     assert model.learning_rule.huber_delta == 0.1
@@ -410,7 +441,9 @@ class ScaledRewards(VecEnvWrapper):
 
 def _scaled_run(factor, transforms, steps=400):
     venv = ScaledRewards(make_uav_vec_env(2, seed=0), factor)
-    model = GAXNetQMIX("RNNPolicy", venv, seed=0, reward_transforms=transforms, **TINY)
+    # the paper's rule: the team TD loss on uniform replay (ScaledRewards does not scale the infos' per-agent rewards),
+    # one update of one-step targets per rollout, so that float rounding does not grow into other actions in 400 steps
+    model = GAXNetQMIX("RNNPolicy", venv, seed=0, reward_transforms=transforms, **PAPER_RULE, **TINY)
     model.learn(steps)
     return model
 

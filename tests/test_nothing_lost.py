@@ -139,7 +139,7 @@ def test_an_agent_that_vanishes_without_being_done_is_named():
 
 # ---------------------------------------------------------------- replay buffers and loading
 def test_load_replay_buffer_refuses_another_rule_and_takes_another_number_of_envs(tmp_path):
-    uniform = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), seed=0, **TINY)
+    uniform = GAXNetQMIX("RNNPolicy", make_uav_vec_env(2, seed=0), seed=0, replay_buffer_class=None, **TINY)
     uniform.learn(200)
     uniform.save_replay_buffer(tmp_path / "uniform")
     prioritized = GAXNetQMIX(
@@ -151,7 +151,7 @@ def test_load_replay_buffer_refuses_another_rule_and_takes_another_number_of_env
     prioritized.save_replay_buffer(tmp_path / "prioritized")
     with pytest.raises(ValueError, match="is a PrioritizedEpisodeReplayBuffer, this model replays with a EpisodeReplayBuffer"):
         uniform.load_replay_buffer(tmp_path / "prioritized.pkl")
-    four = GAXNetQMIX("RNNPolicy", make_uav_vec_env(4, seed=1), **TINY)
+    four = GAXNetQMIX("RNNPolicy", make_uav_vec_env(4, seed=1), replay_buffer_class=None, **TINY)
     four.load_replay_buffer(tmp_path / "uniform.pkl")
     stored = four.replay_buffer.n_episodes
     assert four.replay_buffer.n_envs == 4 and stored == uniform.replay_buffer.n_episodes
@@ -160,7 +160,8 @@ def test_load_replay_buffer_refuses_another_rule_and_takes_another_number_of_env
 
 
 def test_a_loaded_model_keeps_its_target_update_clock(tmp_path):
-    model = QMIX(env=make_uav_vec_env(2, seed=0), target_update_interval=4, **TINY)
+    # a constant rate: the default falls to 0 at the end of a run, where the last rollouts would change nothing
+    model = QMIX(env=make_uav_vec_env(2, seed=0), target_update_interval=4, learning_rate=1e-3, **TINY)
     model.learn(120)  # 6 episodes: a target update at episode 4, the next due at 8
     model.save(tmp_path / "model")
     loaded = QMIX.load(tmp_path / "model", env=make_uav_vec_env(2, seed=0))

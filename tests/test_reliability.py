@@ -117,7 +117,10 @@ def test_no_env_gives_a_clear_error():
         ({"exploration_initial_eps": 2}, r"exploration_initial_eps must be a finite number in \[0, 1\], got 2"),
         ({"exploration_final_eps": -0.1}, r"exploration_final_eps must be a finite number in \[0, 1\], got -0.1"),
         ({"exploration_fraction": 1.5}, r"exploration_fraction must be a finite number in \[0, 1\], got 1.5"),
-        ({"gradient_steps": 0}, r"gradient_steps must be >= 1, or -1 for as many as environment steps, got 0"),
+        (
+            {"gradient_steps": 0},
+            r"gradient_steps must be >= 1, -1 for as many as environment steps, or None for two per episode, got 0",
+        ),
         ({"gradient_steps": -2}, r"got -2"),
     ],
 )

@@ -22,7 +22,8 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 @pytest.fixture(scope="module")
 def results():
-    model = GAXNetQMIX("UAVURLLC-v0", seed=0, device="cpu")  # untrained: its evaluation has attention and sr
+    # untrained, with the paper's single head: on seed 0 its UAVs meet, so its evaluation has attention and SRs
+    model = GAXNetQMIX("UAVURLLC-v0", seed=0, device="cpu", policy_kwargs={"dueling": False})
     return {
         "GAXNet": evaluate(model.policy, n_episodes=N_EPISODES),
         "Greedy": evaluate(uav_urllc.GreedyChasePolicy(), n_episodes=N_EPISODES),

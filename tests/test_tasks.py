@@ -54,7 +54,8 @@ def test_the_registered_tasks():
     )
     assert uav.ppo is not None and uav.joint_steps(3, uav.make_config({})) == 60
     assert get_task("UAVURLLC6-v0").make_config({"time_feature": True}).n_uavs == 6
-    assert (spread.unit, spread.target, spread.ppo, spread.budget.train) == ("steps", None, None, 200_000)
+    assert (spread.unit, spread.target, spread.budget.train) == ("steps", None, 200_000)
+    assert spread.ppo is not None and foraging.ppo is not None  # PS-PPO and MAPPO on the agents' own observations
     assert sorted(spread.references) == ["fixed_assignment", "random"] and sorted(foraging.references) == ["random"]
     with pytest.raises(KeyError, match=r"no task is registered for 'UAVURLLCSingle-v0'; the registered ones are \["):
         get_task("UAVURLLCSingle-v0")
@@ -93,8 +94,6 @@ def test_an_extra_that_is_not_installed_fails_only_where_its_task_is_used(monkey
 
 
 def test_a_learner_that_cannot_run_on_a_task_is_refused():
-    with pytest.raises(ValueError, match=r"mappo cannot run on MPESimpleSpread-v4: it trains SB3's PPO on a per-agent VecEnv"):
-        RunSpec("mappo", SIMPLE_SPREAD_ID, 0, 400, 200, 2, 2, "out")
     with pytest.raises(
         ValueError, match=r"unknown learner 'greedy' on LBF-Foraging-8x8-2p-2f-coop-v3: .* references \(random\)"
     ):
@@ -222,9 +221,13 @@ def test_foraging_runs_through_the_same_runner(tmp_path):
 def toy_task():
     """The recipe of docs/reproducing.rst (How to add a task), followed once: a Gymnasium id of a joint env,
     and a task for it that borrows MPE's Zoo entries."""
-    gym.register(TOY_ID, entry_point=lambda **kwargs: PettingZooJointEnv(DistinctChoiceEnv(**kwargs)))
+
+    def make_toy(time_feature=True, **kwargs):  # as docs/architecture.rst's recipe registers a task
+        return PettingZooJointEnv(DistinctChoiceEnv(**kwargs), time_feature=time_feature)
+
+    gym.register(TOY_ID, entry_point=make_toy)
     smoke = RunBudget(train=100, eval_every=50, eval_episodes=2, final_episodes=2)
-    task = register_task(joint_env_task(TOY_ID, target=4.0, zoo_fallback=SIMPLE_SPREAD_ID, smoke=smoke))
+    task = register_task(joint_env_task(TOY_ID, target=4.0, zoo_fallback=SIMPLE_SPREAD_ID, smoke=smoke, ppo=False))
     yield task
     TASKS.pop(TOY_ID)
     gym.registry.pop(TOY_ID)
@@ -249,7 +252,7 @@ def test_a_task_registered_by_a_user_runs_through_the_same_runner(tmp_path, toy_
     row = _csv_rows(tmp_path / TOY_ID / "paper" / "results.csv")["QMIX"]
     assert row["episodes_to_target"] == "0.0" and row["reached"] == "2"
     assert row["seconds_to_target"] == row["timesteps_to_target"] == row["seconds_to_settle"] == ""
-    with pytest.raises(ValueError, match=f"ps_ppo cannot run on {TOY_ID}"):
+    with pytest.raises(ValueError, match=f"ps_ppo cannot run on {TOY_ID}: it trains SB3's PPO on a per-agent VecEnv"):
         RunSpec("ps_ppo", TOY_ID, 0, 100, 50, 2, 2, str(tmp_path))
     register_task(joint_env_task(TOY_ID))  # no Zoo entries of its own and no fallback
     with pytest.raises(KeyError, match=f"qmix.yml has no entry for '{TOY_ID}'"):

@@ -18,4 +18,6 @@ UAVURLLC-v0:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
+  env_kwargs:
+    time_feature: false  # the paper's observation
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"

@@ -6,6 +6,9 @@
 # episodes, lr 1e-4 (Table I gives QMIX its own rate), a 64-unit GRU agent, epsilon 0.3 annealed over the first 1 000 episodes (to 0.05);
 # what the paper leaves open follows docs/algorithm.rst: gamma 0.99, hard target copy every 200 episodes,
 # Adam, a buffer of 5 000 episodes, one-step targets.
+# The constructors' defaults are the recommended rule (docs/algorithm.rst, "Defaults"), so these entries pin
+# every setting where it differs: uniform replay, no per-agent TD loss, no reward shaping, a single output head
+# (dueling=False) and no time input (time_feature: false).
 UAVURLLC-v0: &paper
   n_timesteps: !!float 1e5
   policy: 'RNNPolicy'
@@ -25,7 +28,12 @@ UAVURLLC-v0: &paper
   max_grad_norm: 10
   mixer: 'qmix'
   td_lambda: 0.0
-  policy_kwargs: "dict(hidden_dim=64, last_action=True)"
+  replay_buffer_class: EpisodeReplayBuffer
+  agent_td_coef: 0.0
+  reward_transforms: null
+  env_kwargs:
+    time_feature: false
+  policy_kwargs: "dict(hidden_dim=64, last_action=True, dueling=False)"
 
 # Variants beyond the paper (same settings, same budget).
 UAVURLLCRandomInit-v0: *paper
@@ -57,7 +65,12 @@ MPESimpleSpread-v4: &cooperative
   max_grad_norm: 10
   mixer: 'qmix'
   td_lambda: 0.6
-  policy_kwargs: "dict(hidden_dim=64, share_parameters=True, last_action=True)"
+  replay_buffer_class: EpisodeReplayBuffer
+  agent_td_coef: 0.0
+  reward_transforms: null
+  env_kwargs:
+    time_feature: false
+  policy_kwargs: "dict(hidden_dim=64, share_parameters=True, last_action=True, dueling=False)"
 
 # Level-Based Foraging (sb3_gaxnet.lbf, the lbf extra), NOT TUNED and NOT BENCHMARKED: the MPE entry's settings.
 LBF-Foraging-8x8-2p-2f-coop-v3: *cooperative

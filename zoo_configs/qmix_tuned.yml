@@ -34,3 +34,39 @@ UAVURLLC-v0:
     time_feature: true
     shaping_separation: 5.0
   policy_kwargs: dict(hidden_dim=64, last_action=True, share_parameters=False, dueling=True)
+
+# MPESimpleSpread-v4 and LBF: NOT TUNED for these tasks. The UAV task's learning rule above with the remaining time as
+# an input and without what only the UAV task declares (its shaping potential): the constructor defaults. Measured on
+# MPE's tuning seeds (docs/results/diagnosis/README.md, "The UAV task's rule on MPE and LBF"): no collapse, finals
+# -53.6 to -57.2; on LBF nothing is measured at this budget yet.
+MPESimpleSpread-v4: &cooperative
+  n_timesteps: !!float 2e5
+  policy: RNNPolicy
+  n_envs: 8
+  buffer_size: 5000
+  learning_starts: 0
+  train_freq: [1, "episode"]
+  max_grad_norm: 10
+  mixer: qmix
+  gradient_steps: 16
+  gamma: 0.99
+  td_lambda: 0.5
+  tau: 1.0
+  target_update_interval: 100
+  learning_rate: lin_0.0020857392134670644
+  batch_size: 64
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.05
+  agent_td_coef: 1.0
+  replay_buffer_class: PrioritizedEpisodeReplayBuffer
+  replay_buffer_kwargs:
+    alpha: 0.6
+    beta: 0.4
+  env_kwargs:
+    time_feature: true
+  policy_kwargs: dict(hidden_dim=64, last_action=True, share_parameters=False, dueling=True)
+
+LBF-Foraging-8x8-2p-2f-coop-v3:
+  <<: *cooperative
+  n_timesteps: !!float 1e6

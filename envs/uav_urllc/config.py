@@ -114,10 +114,12 @@ class UAVURLLCConfig:
         2018, "Time Limits in Reinforcement Learning"): every UAV's own features and the global state
         end with the remaining fraction of the episode (T - t) / T, and the last slot is a
         termination instead of a truncation (``docs/task.rst``, section Time feature). Rewards,
-        dynamics and random streams do not change.
+        dynamics and random streams do not change. The constructors' default learning rule needs it
+        (``docs/algorithm.rst``, section Defaults)
     :param shaping_separation: weight w of the separation term of the task's shaping potential
         (:class:`uav_urllc.shaping.DistancePotential`; beyond the paper): a hint offered to learners
         that shape their training reward, never part of the reward, the observations or the dynamics
+        (default 5, the weight the recommended rule was tuned with; 0: the distance term alone)
     """
 
     n_uavs: int = 4
@@ -152,7 +154,7 @@ class UAVURLLCConfig:
     reward_otherwise: float = -0.01
     collision_penalty: float = -0.5
     time_feature: bool = False
-    shaping_separation: float = 0.0
+    shaping_separation: float = 5.0
 
     def __post_init__(self) -> None:
         self._convert_numpy_scalars()

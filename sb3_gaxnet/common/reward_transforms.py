@@ -4,10 +4,14 @@ A transform turns the rewards of a batch of stored episodes into the rewards the
 evaluated return, the logs and the results always see the env's reward. Each has a coefficient (0 turns
 it off), a term (a function of a batch of joint observations), and the name of the env attribute that
 declares that term, so the same constructor call is right for every env: where the env declares no such
-term and none is given, a transform with a coefficient > 0 is refused with a clear error.
+term and none is given, a transform with a coefficient > 0 is refused with a clear error, unless it was asked for
+only where declared (``where_declared=True``; then it is off there). ``"declared"``, the constructors' default,
+is each transform at its :attr:`~RewardTransform.declared_coef` where the env declares its term: potential
+shaping at 1 on the UAV task, no change of the reward on MPE and LBF.
 
 .. code-block:: python
 
+    GAXNetQMIX("UAVURLLC-v0")  # reward_transforms="declared": the potential shaping the UAV task declares
     GAXNetQMIX("UAVURLLC-v0", reward_transforms={"potential_shaping": 1.0})  # by name, as a Zoo file does
     GAXNetQMIX("UAVURLLC-v0", reward_transforms=[PotentialShaping(1.0), TrainingCost(0.5, term=my_cost)])
     GAXNetQMIX("MPESimpleSpread-v4", reward_transforms={"reward_scale": 1.0})  # rewards of standard deviation 1
@@ -41,6 +45,7 @@ class RewardTransform:
     :param term: a function of a batch of joint observations (torch tensors ``(..., *shape)`` per key) to
         ``(...)``, with a ``per_agent`` method to ``(..., N)`` for the per-agent TD loss; default: the one
         the env declares (its :attr:`declared` attribute)
+    :param where_declared: on an env that declares no term (and none given), be off instead of refused
     """
 
     #: The transform's key in a ``reward_transforms`` mapping and among the loss coefficients.
@@ -49,31 +54,37 @@ class RewardTransform:
     declared: ClassVar[str]
     #: The :class:`~sb3_gaxnet.common.buffers.EpisodeBatch` fields :meth:`apply` reads (besides the rewards).
     fields: ClassVar[tuple[str, ...]] = ("observations",)
+    #: Its coefficient in ``reward_transforms="declared"`` (0: not part of it).
+    declared_coef: ClassVar[float] = 0.0
 
-    def __init__(self, coef: float, term: Term | None = None) -> None:
+    def __init__(self, coef: float, term: Term | None = None, *, where_declared: bool = False) -> None:
         if not isinstance(coef, (int, float)) or not math.isfinite(coef) or coef < 0:
             raise ValueError(f"the {self.name} coefficient must be a finite number >= 0, got {coef!r}")
-        self.coef, self.term = float(coef), term
+        self.coef, self.term, self.where_declared = float(coef), term, bool(where_declared)
 
     def __repr__(self) -> str:
         term = "" if self.term is None else f", term={self.term!r}"
-        return f"{type(self).__name__}({self.coef}{term})"
+        where = ", where_declared=True" if self.where_declared else ""
+        return f"{type(self).__name__}({self.coef}{term}{where})"
 
     def bind(self, env: Any) -> RewardTransform:
         """This transform with its term: the one given, else the one ``env`` (a ``VecEnv`` or None) declares. Without
         an env (a model loaded to act) the term stays unknown until the model gets one (``set_env``).
 
         :raises ValueError: the coefficient is > 0 and there is no term: none given, and ``env`` declares none
+            (a transform ``where_declared`` is off instead)
         """
         if self.term is None and env is None:
             return self
         term = self.term if self.term is not None else declared_attribute(env, self.declared)
         if term is None and self.coef > 0:
+            if self.where_declared:
+                return type(self)(0.0, where_declared=True)
             raise ValueError(
                 f"{self!r} needs a {self.declared}: pass term=..., or use an env that declares one (a {self.declared} "
                 "attribute)"
             )
-        return type(self)(self.coef, term)
+        return type(self)(self.coef, term, where_declared=self.where_declared)
 
     def observe(self, rewards: np.ndarray) -> None:
         """Called with the env's rewards of every step collected, ``(n_envs,)`` (the default ignores them)."""
@@ -109,6 +120,7 @@ class PotentialShaping(RewardTransform):
     name = "potential_shaping"
     declared = "shaping_potential"
     fields = ("observations", "terminated")
+    declared_coef = 1.0
 
     def apply(self, rewards, batch, coef, gamma, per_agent):
         phi = self.values(batch.observations, per_agent)
@@ -142,10 +154,10 @@ class RewardScale(RewardTransform):
     declared = ""
     fields = ()
 
-    def __init__(self, coef: float, term: Term | None = None) -> None:
+    def __init__(self, coef: float, term: Term | None = None, *, where_declared: bool = False) -> None:
         if term is not None:
             raise ValueError(f"{type(self).__name__} scales the reward itself and takes no term, got {term!r}")
-        super().__init__(coef)
+        super().__init__(coef, where_declared=where_declared)
         self.statistics = RunningMeanStd(shape=())
 
     def bind(self, env: Any) -> RewardScale:
@@ -170,14 +182,19 @@ class RewardScale(RewardTransform):
 REWARD_TRANSFORMS: dict[str, type[RewardTransform]] = {cls.name: cls for cls in (PotentialShaping, TrainingCost, RewardScale)}
 
 
-def make_reward_transforms(spec: Mapping[str, float] | Sequence[RewardTransform] | None) -> tuple[RewardTransform, ...]:
-    """The transforms ``spec`` describes: None (none), a mapping of :data:`REWARD_TRANSFORMS` names to
-    coefficients (``{"potential_shaping": 1.0}``), or a sequence of :class:`RewardTransform`. Applied in order.
+def make_reward_transforms(
+    spec: str | Mapping[str, float] | Sequence[RewardTransform] | None,
+) -> tuple[RewardTransform, ...]:
+    """The transforms ``spec`` describes: None (none), ``"declared"`` (each of :data:`REWARD_TRANSFORMS` with a
+    :attr:`~RewardTransform.declared_coef`, at it, ``where_declared``), a mapping of names to coefficients
+    (``{"potential_shaping": 1.0}``), or a sequence of :class:`RewardTransform`. Applied in order.
 
     :raises ValueError: an unknown name, something that is not a transform, or two transforms of one name
     """
     if spec is None:
         return ()
+    if spec == "declared":
+        return tuple(cls(cls.declared_coef, where_declared=True) for cls in REWARD_TRANSFORMS.values() if cls.declared_coef)
     if isinstance(spec, Mapping):
         unknown = sorted(set(spec) - set(REWARD_TRANSFORMS))
         if unknown:
@@ -186,7 +203,9 @@ def make_reward_transforms(spec: Mapping[str, float] | Sequence[RewardTransform]
     elif isinstance(spec, Sequence) and not isinstance(spec, str):
         transforms = tuple(spec)
     else:
-        raise ValueError(f"reward_transforms must be a mapping of names to coefficients or a list of transforms, got {spec!r}")
+        raise ValueError(
+            f"reward_transforms must be 'declared', a mapping of names to coefficients or a list of transforms, got {spec!r}"
+        )
     for transform in transforms:
         if not isinstance(transform, RewardTransform):
             raise ValueError(f"reward_transforms must hold RewardTransform objects, got {transform!r}")

@@ -10,6 +10,8 @@ import zipfile
 from typing import Any
 
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_gaxnet.common.buffers import REPLAY_BUFFERS, EpisodeReplayBuffer
 from sb3_gaxnet.common.mixers import MIXERS
@@ -36,8 +38,10 @@ def check_arguments(**arguments: Any) -> None:
     if not 0.0 <= arguments["advantage_coef"] < 1.0:
         raise ValueError(f"advantage_coef must be in [0, 1), got {arguments['advantage_coef']!r}")
     steps = arguments["gradient_steps"]
-    if steps == 0 or steps < -1:
-        raise ValueError(f"gradient_steps must be >= 1, or -1 for as many as environment steps, got {steps}")
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps == 0 or steps < -1):
+        raise ValueError(
+            f"gradient_steps must be >= 1, -1 for as many as environment steps, or None for two per episode, got {steps!r}"
+        )
     frequency = arguments["train_freq"]
     frequency = frequency[0] if isinstance(frequency, tuple) else frequency
     if not isinstance(frequency, int) or frequency < 1:
@@ -53,6 +57,22 @@ def check_arguments(**arguments: Any) -> None:
             raise ValueError(f"{name} must be None or a finite number > 0, got {value!r}")
     if arguments["mixer"] not in MIXERS:
         raise ValueError(f"mixer must be one of {MIXERS}, got {arguments['mixer']!r}")
+
+
+#: The default learning rate: 2e-3 falling linearly to 0 over the run (the Zoo's ``lin_2e-3``).
+DEFAULT_LEARNING_RATE = LinearSchedule(2e-3, 0.0, 1.0)
+#: ``gradient_steps=None``: updates per episode collected (the recommended rule's 16 per rollout of 8 envs).
+UPDATES_PER_EPISODE = 2
+
+
+def default_gradient_steps(train_freq: TrainFreq, n_envs: int, episode_steps: int | None) -> int:
+    """The gradient steps of ``gradient_steps=None``: :data:`UPDATES_PER_EPISODE` per episode collected in a rollout
+    (``train_freq`` episodes in each of ``n_envs`` envs, or ``train_freq`` steps of each env, an episode counting
+    ``episode_steps`` of them), at least one."""
+    episodes = train_freq.frequency * n_envs
+    if train_freq.unit == TrainFrequencyUnit.STEP:
+        episodes /= episode_steps or 1
+    return max(1, round(UPDATES_PER_EPISODE * episodes))
 
 
 def replay_buffer_class_of(name_or_class: str | type[EpisodeReplayBuffer] | None) -> type[EpisodeReplayBuffer]:

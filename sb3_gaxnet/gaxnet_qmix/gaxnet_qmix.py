@@ -25,8 +25,10 @@ from sb3_gaxnet.common.save_util import atomic_save
 from sb3_gaxnet.common.spaces import JointSpaces
 from sb3_gaxnet.common.value_cache import EpisodeValueCache
 from sb3_gaxnet.gaxnet_qmix.arguments import (
+    DEFAULT_LEARNING_RATE,
     check_arguments,
     check_saved_algorithm,
+    default_gradient_steps,
     replay_buffer_class_of,
     split_policy_and_env,
 )
@@ -63,49 +65,49 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
     :param policy: ``"GAXNetPolicy"`` (default), ``"AttentionPolicy"``, ``"RNNPolicy"`` or a policy class
     :param env: the environment: an id, a Gymnasium env, or a ``VecEnv`` (the batched
         ``uav_urllc.make_uav_vec_env(n_envs)`` is the fast path)
-    :param learning_rate: Adam learning rate, or a schedule of the remaining progress (paper: 8e-4 for GAXNet)
+    :param learning_rate: Adam learning rate, or a schedule of the remaining progress (default: 2e-3 falling linearly
+        to 0 over the run; paper: 8e-4 constant)
     :param buffer_size: replay capacity in episodes
     :param learning_starts: environment steps of uniformly random actions before the policy acts
     :param batch_size: episodes per gradient step (paper: 64)
     :param tau: target update coefficient: 1 for a hard copy, < 1 for Polyak averaging
     :param gamma: discount factor
     :param train_freq: collect this many steps or episodes between trainings, e.g. ``(1, "episode")``
-    :param gradient_steps: gradient steps after each rollout (-1: as many as environment steps)
+    :param gradient_steps: gradient steps after each rollout (-1: as many as environment steps); None (default): two
+        per episode collected, so 2 n after a rollout of one episode in each of n envs, whatever n (paper: 1)
     :param replay_buffer_class: the episode replay (:data:`~sb3_gaxnet.common.buffers.REPLAY_BUFFERS`, by class
-        or name): uniform ``EpisodeReplayBuffer`` (None, the default) or ``PrioritizedEpisodeReplayBuffer``
-        (episodes replayed by their mean absolute TD error, with importance-sampling weights)
-    :param replay_buffer_kwargs: its arguments, e.g. ``{"alpha": 0.6, "beta": 0.4}`` for the prioritised one
-    :param target_update_interval: update the target networks every this many episodes
-    :param exploration_fraction: fraction of the run over which epsilon falls from initial to final
+        or name): ``PrioritizedEpisodeReplayBuffer`` (the default: episodes replayed by their mean absolute TD error,
+        with importance-sampling weights) or uniform ``EpisodeReplayBuffer`` (None; the paper's)
+    :param replay_buffer_kwargs: its arguments, e.g. ``{"alpha": 0.6, "beta": 0.4}`` (the prioritised one's defaults)
+    :param target_update_interval: update the target networks every this many episodes (paper: 200)
+    :param exploration_fraction: fraction of the run over which epsilon falls from initial to final (paper: 0.2)
     :param exploration_steps: environment steps over which epsilon falls instead, whatever the run's length
         (EPyMARL's ``epsilon_anneal_time``); None (default): ``exploration_fraction`` of the run
-    :param exploration_initial_eps: initial epsilon of the per-agent epsilon-greedy exploration
+    :param exploration_initial_eps: initial epsilon of the per-agent epsilon-greedy exploration (paper: 0.3)
     :param exploration_final_eps: final epsilon
     :param max_grad_norm: gradient-norm clipping (> 0)
     :param mixer: ``"qmix"`` (monotonic mixing), ``"vdn"`` (sum) or ``None`` (independent learners)
     :param mixer_kwargs: ``embed_dim`` (32) and ``hypernet_dim`` (64) of the QMIX mixer
-    :param td_lambda: lambda of TD(lambda) targets; 0 gives one-step targets
+    :param td_lambda: lambda of TD(lambda) targets; 0 gives one-step targets (the paper's)
     :param double_q: pick the next action with the online network (double Q-learning)
-    :param huber_delta: the TD loss: the squared error (None, the default and PyMARL's), or the Huber loss with
-        this delta (quadratic within delta of the target, linear beyond: large TD errors pull no harder than delta;
-        SB3's DQN uses 1)
+    :param huber_delta: the TD loss: the squared error (None, the default and PyMARL's), or the Huber loss with this
+        delta (quadratic within delta of the target, linear beyond; SB3's DQN uses 1)
     :param reward_transforms: changes of the *training* reward (:mod:`sb3_gaxnet.common.reward_transforms`): a
         mapping of names to coefficients (``{"potential_shaping": 1.0, "training_cost": 0.5}``,
-        ``{"reward_scale": 1.0}``) or a list of transforms; each uses the term its env declares unless given one.
-        None (default, the paper's) leaves the reward alone. Logs, evaluations and results always see the env's reward
-    :param advantage_coef: alpha of advantage learning (Bellemare et al. 2016, "Increasing the Action
-        Gap"): the targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the
-        greedy joint action minus that of the action taken, so that a worse action's value falls
-        below the best one's; 0 (default, the paper's) leaves the targets alone
-    :param agent_td_coef: beta of an auxiliary per-agent TD loss (beyond the paper): each agent's utility Q_n
-        is also fitted to its own part of the reward, r^n + gamma Q'_n(s', a'_n), with weight beta per agent
-        (TD(lambda) and the reward transforms as for the team, with their terms' ``per_agent`` parts). Needs an
-        env whose step infos carry ``"agent_rewards"`` (N,) that sum to the reward (the UAV task, PettingZoo
-        envs through ``PettingZooJointEnv``); 0 (default, the paper's) trains on the team TD error only
+        ``{"reward_scale": 1.0}``) or a list of transforms, each with the term its env declares unless given one;
+        ``"declared"`` (default): shaping at 1 where the env declares a ``shaping_potential`` (the UAV task); None (the
+        paper's): none. Logs, evaluations and results always see the env's reward
+    :param advantage_coef: alpha of advantage learning (Bellemare et al. 2016, "Increasing the Action Gap"): the
+        targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the greedy joint action minus
+        that of the action taken; 0 (default, the paper's) leaves the targets alone
+    :param agent_td_coef: beta of an auxiliary per-agent TD loss (beyond the paper; default 1): each agent's utility
+        Q_n is also fitted to its own part of the reward, r^n + gamma Q'_n(s', a'_n), with weight beta per agent
+        (TD(lambda) and the reward transforms as for the team, with their terms' ``per_agent`` parts). Needs step
+        infos with ``"agent_rewards"`` (N,) summing to the reward (the UAV task, ``PettingZooJointEnv``); 0: none (paper)
     :param stats_window_size: episodes averaged in the ``rollout/`` logs
     :param tensorboard_log: TensorBoard log folder (None: no TensorBoard)
-    :param policy_kwargs: policy arguments (``hidden_dim``, ``attention_dim``, ``sr_mode``,
-        ``share_parameters``, ``last_action``, ``optimizer_kwargs``)
+    :param policy_kwargs: policy arguments (``hidden_dim``, ``attention_dim``, ``sr_mode``, ``share_parameters``,
+        ``last_action``, ``dueling`` (default True; paper: False), ``optimizer_kwargs``)
     :param verbose: 0 silent, 1 info, 2 debug
     :param seed: seed of the random generators
     :param device: ``"auto"``, ``"cpu"`` or ``"cuda"``
@@ -126,30 +128,30 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         self,
         policy: str | type[MultiAgentQPolicy] | GymEnv | None = None,
         env: GymEnv | str | None = None,
-        learning_rate: float | Schedule = 8e-4,
+        learning_rate: float | Schedule = DEFAULT_LEARNING_RATE,
         buffer_size: int = 5000,
         learning_starts: int = 0,
         batch_size: int = 64,
         tau: float = 1.0,
         gamma: float = 0.99,
         train_freq: int | tuple[int, str] = (1, "episode"),
-        gradient_steps: int = 1,
-        replay_buffer_class: str | type[EpisodeReplayBuffer] | None = None,
+        gradient_steps: int | None = None,
+        replay_buffer_class: str | type[EpisodeReplayBuffer] | None = "PrioritizedEpisodeReplayBuffer",
         replay_buffer_kwargs: dict[str, Any] | None = None,
-        target_update_interval: int = 200,
-        exploration_fraction: float = 0.2,
+        target_update_interval: int = 100,
+        exploration_fraction: float = 0.05,
         exploration_steps: int | None = None,
-        exploration_initial_eps: float = 0.3,
+        exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.05,
         max_grad_norm: float = 10.0,
         mixer: str | None = "qmix",
         mixer_kwargs: dict[str, Any] | None = None,
-        td_lambda: float = 0.0,
+        td_lambda: float = 0.5,
         double_q: bool = True,
         huber_delta: float | None = None,
-        reward_transforms: Mapping[str, float] | Sequence[RewardTransform] | None = None,
+        reward_transforms: str | Mapping[str, float] | Sequence[RewardTransform] | None = "declared",
         advantage_coef: float = 0.0,
-        agent_td_coef: float = 0.0,
+        agent_td_coef: float = 1.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -241,6 +243,8 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
         if self.replay_buffer is None and self.max_episode_steps is not None:
             self.replay_buffer = self._make_replay_buffer()
         self._convert_train_freq()
+        if self.gradient_steps is None:
+            self.gradient_steps = default_gradient_steps(self.train_freq, self.n_envs, self.max_episode_steps)
         self._create_aliases()
         self.target_value_cache = EpisodeValueCache()  #: the target network's kept Q-values (``max_bytes``: its limit)
         fraction = self.exploration_fraction if self.exploration_steps is None else 1.0

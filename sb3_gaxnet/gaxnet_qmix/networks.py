@@ -58,9 +58,7 @@ class MultiAgentQNetwork(nn.Module):
     message_dim = 0
     state_class: type[AgentState]
 
-    def __init__(
-        self, joint: JointSpaces, share_parameters: bool, agent_id: bool | None = None, dueling: bool = False
-    ) -> None:
+    def __init__(self, joint: JointSpaces, share_parameters: bool, agent_id: bool | None = None, dueling: bool = True) -> None:
         super().__init__()
         if agent_id and not share_parameters:
             raise ValueError("agent_id=True needs share_parameters=True: separate weights already tell the agents apart")
@@ -154,7 +152,8 @@ class AttentionQNetwork(MultiAgentQNetwork):
     :param exchange: exchange semantic representations (GAXNet) or not (local attention)
     :param sr_mode: ``"vector"`` (the paper's GRUCell over the N-1 weights of an agent) or
         ``"pairwise"`` (one scalar GRUCell shared by all pairs; works for any N)
-    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper)
+    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper, the default; the
+        paper's single head with False)
     :param message_range: which sent SRs arrive: ``"observation"`` (m's message reaches n only while n observes m,
         and wbar_{n,m} is zero where n does not) or ``"unlimited"`` (every message arrives whatever the distance, as
         over the paper's channel; wbar_{n,m} is kept for an unobserved m, whose value v_{n,m} is that of an empty pair)
@@ -175,7 +174,7 @@ class AttentionQNetwork(MultiAgentQNetwork):
         sr_mode: str = "vector",
         message_range: str = "observation",
         agent_id: bool | None = None,
-        dueling: bool = False,
+        dueling: bool = True,
     ) -> None:
         super().__init__(joint, share_parameters, agent_id, dueling)
         if joint.n_agents < 2:
@@ -296,7 +295,8 @@ class RNNQNetwork(MultiAgentQNetwork):
     :param hidden_dim: width of the layer and the GRU (64)
     :param last_action: append the one-hot of the agent's previous action to its input (PyMARL's default)
     :param agent_id: append a one-hot agent id to the input (default: when ``share_parameters``)
-    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper)
+    :param dueling: a dueling head, Q = V + A - mean(A) (Wang et al. 2016; beyond the paper, the default; the
+        paper's single head with False)
     """
 
     state_class = RNNState
@@ -308,7 +308,7 @@ class RNNQNetwork(MultiAgentQNetwork):
         hidden_dim: int = 64,
         last_action: bool = True,
         agent_id: bool | None = None,
-        dueling: bool = False,
+        dueling: bool = True,
     ) -> None:
         super().__init__(joint, share_parameters, agent_id, dueling)
         n, share = joint.n_agents, share_parameters

@@ -20,8 +20,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_gaxnet import GAXNetQMIX
+from sb3_gaxnet.mpe import FixedAssignmentPolicy
 from sb3_gaxnet.reproduce.runs import FINAL_SEED
-from sb3_gaxnet.tasks import FixedAssignmentPolicy
 
 EPISODES, LENGTH = 100, 25
 

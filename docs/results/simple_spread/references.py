@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
+from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID, FixedAssignmentPolicy
 from sb3_gaxnet.reproduce.runs import FINAL_SEED
-from sb3_gaxnet.tasks import FixedAssignmentPolicy, evaluate_returns
+from sb3_gaxnet.tasks import evaluate_returns
 
 
 class NoOp:
