@@ -6,8 +6,9 @@ Run from the repository root: ``python docs/results/probes/gaxnet_rule.py NAME '
 resumable (a finished run is skipped). ``NAME`` only names the folder: ``gs16 '{"gradient_steps": 16}'``,
 ``al05 '{"advantage_coef": 0.5}'``, ``baseline '{}'``. The learner is GAXNet unless ``--learner`` names another of
 the benchmark's; the task is the paper's UAV task with the recommended configuration (``--hparams tuned``) unless
-``--env`` names another registered task (``--hparams paper`` reads its Zoo entry; the overrides may replace
-``env_kwargs`` and ``policy_kwargs`` whole).
+``--env`` names another registered task (``--hparams paper`` reads its Zoo entry; ``--hparams defaults`` reads
+none: the constructors' defaults with the overrides; the overrides may replace ``env_kwargs`` and ``policy_kwargs``
+whole).
 """
 
 import argparse
@@ -22,7 +23,7 @@ parser.add_argument("overrides", type=json.loads)
 parser.add_argument("seeds", type=int, nargs="+")
 parser.add_argument("--learner", default="gaxnet")
 parser.add_argument("--env", default="paper", help="a UAV variant or a registered env id (default: paper)")
-parser.add_argument("--hparams", default="tuned", choices=("paper", "fast", "tuned"))
+parser.add_argument("--hparams", default="tuned", choices=("paper", "fast", "tuned", "defaults"))
 parser.add_argument("--budget", type=int, help="training episodes or joint env steps (default: the task's)")
 args = parser.parse_args()
 out = f"benchmark_runs_probes/{args.name}"
