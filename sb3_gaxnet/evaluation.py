@@ -178,15 +178,15 @@ def evaluate(
     :param n_episodes: episodes, stepped together in one batched core
     :param seed: seed of the first episode
     :param deterministic: greedy actions
-    :param config: the task (default: the paper's, with the time feature if the model's observations have it, as
-        those of ``gym.make("UAVURLLC-v0")`` do); keyword arguments are config fields
+    :param config: the task (default: that of ``gym.make("UAVURLLC-v0")``, with or without the time feature as the
+        model's observations have it); keyword arguments are config fields
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     policy = model.policy if isinstance(model, GAXNetQMIX) else model
-    if config is None and "time_feature" not in config_kwargs:
-        own = getattr(getattr(policy, "observation_space", None), "spaces", {}).get("own")
-        config_kwargs["time_feature"] = own is not None and own.shape[-1] == UAVURLLCConfig(**config_kwargs).own_dim + 1
+    own = getattr(getattr(policy, "observation_space", None), "spaces", {}).get("own")
+    if config is None and "time_feature" not in config_kwargs and own is not None:
+        config_kwargs["time_feature"] = own.shape[-1] == UAVURLLCConfig(**config_kwargs).kinematic_dim + 1
     cfg = config.replace(**config_kwargs) if config is not None else UAVURLLCConfig(**config_kwargs)
     core = UAVURLLCCore(cfg, n_episodes)
     core.seed(seed)

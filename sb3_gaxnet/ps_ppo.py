@@ -195,7 +195,7 @@ def make_ps_ppo_env(
     """The SB3 ``VecEnv`` of PS-PPO: ``n_envs`` copies of ``uav_urllc_v0``, one entry per agent.
 
     The result has ``n_envs * N`` entries (N = ``n_uavs``, 4 by default), entry ``j * N + n`` being agent
-    n of copy j, each with the flat ``Box(D)`` observation (D = 22 for N = 4), ``Discrete(8)`` actions and
+    n of copy j, each with the flat ``Box(D)`` observation (D = 23 for N = 4), ``Discrete(8)`` actions and
     the team reward. It is wrapped in :class:`SeededVecEnv` and ``VecMonitor``.
 
     :param n_envs: number of copies of the parallel env (stepped in this process)

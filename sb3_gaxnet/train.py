@@ -36,7 +36,9 @@ class DataExperimentManager(ExperimentManager):
     run a ``.py`` file or import a module), with the algorithm's fixed settings (:data:`~sb3_gaxnet.zoo.FIXED_HYPERPARAMS`),
     the entry checked against ``--algo`` (:func:`~sb3_gaxnet.zoo.check_entry`) and parsed
     (:func:`~sb3_gaxnet.zoo.zoo_hyperparams`) before the Zoo evaluates any of it. The saved ``config.yml`` keeps the
-    file's strings."""
+    file's strings. Without ``--eval-env-kwargs`` the evaluation env is built with the same ``env_kwargs`` as the
+    training env, the file's included (rl_zoo3 2.x applies only those of the command line to it, so an entry's
+    ``env_kwargs: {time_feature: false}`` trained on one observation and evaluated on another)."""
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         if not self.config.endswith((".yml", ".yaml")):
@@ -45,6 +47,11 @@ class DataExperimentManager(ExperimentManager):
         hyperparams, saved_hyperparams = super().read_hyperparameters()
         check_entry(self.algo, self.config, hyperparams)
         return zoo_hyperparams(hyperparams, self.config), saved_hyperparams
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False):
+        if eval_env and self.args.eval_env_kwargs is None:
+            self.eval_env_kwargs = self.env_kwargs
+        return super().create_envs(n_envs, eval_env=eval_env, no_log=no_log)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -117,7 +117,7 @@ def test_random_waypoint_target_stays_in_disc():
 
 
 def test_timeline_and_observation_contents():
-    cfg = UAVURLLCConfig()
+    cfg = UAVURLLCConfig(time_feature=False)  # the paper's layout (tests/test_time_feature.py: the time feature)
     core = UAVURLLCCore(cfg)
     core.seed(5)
     core.reset()
@@ -201,7 +201,7 @@ def test_partial_reset_touches_only_masked_envs():
 @pytest.mark.parametrize("n_uavs", range(1, 17))
 @pytest.mark.parametrize("init", ["random", "perimeter"])
 def test_any_number_of_uavs(n_uavs, init):
-    cfg = UAVURLLCConfig(n_uavs=n_uavs, init=init)
+    cfg = UAVURLLCConfig(n_uavs=n_uavs, init=init, time_feature=False)  # the paper's layout
     core = UAVURLLCCore(cfg, num_envs=4)
     core.seed(n_uavs)
     core.reset()

@@ -174,7 +174,7 @@ def test_the_largest_number_of_uavs_runs():
     n = config_module.MAX_UAVS
     env = gym.make("UAVURLLC-v0", n_uavs=n, init="perimeter")
     obs, _ = env.reset(seed=0)
-    assert obs["others"].shape == (n, n - 1, 3) and obs["state"].shape == (2 * (n * (10 + 4 * (n - 1)) + 2),)
+    assert obs["others"].shape == (n, n - 1, 3) and obs["state"].shape == (2 * (n * (10 + 4 * (n - 1)) + 2) + 1,)
     obs, reward, _, _, info = env.step(env.action_space.sample())
     assert np.isfinite(reward) and info["collisions"] > 0
     assert env.observation_space.contains(obs)
@@ -188,9 +188,9 @@ def test_flatten_agent_observation_is_the_pettingzoo_layout(n_uavs):
     observations, _ = pz.reset(seed=4)
     obs, _ = joint.reset(seed=4)
     flat = task_spaces.flatten_agent_observation(obs["own"], obs["others"], obs["observable"])
-    assert flat.dtype == np.float32 and flat.shape == (n_uavs, 10 + 4 * (n_uavs - 1))
+    assert flat.dtype == np.float32 and flat.shape == (n_uavs, 11 + 4 * (n_uavs - 1))  # own: 10 and the time
     np.testing.assert_array_equal(flat, np.stack([observations[agent] for agent in pz.possible_agents]))
-    parts = task_spaces.split_agent_observation(flat)
+    parts = task_spaces.split_agent_observation(flat, own_dim=11)
     for part, key in zip(parts, ("own", "others", "observable")):
         np.testing.assert_array_equal(part, obs[key])
     # batched, too
@@ -210,7 +210,7 @@ def test_flat_layout_functions_reject_mismatched_shapes():
     with pytest.raises(ValueError, match="observation parts do not match"):
         task_spaces.flatten_agent_observation(np.zeros((4, 10)), np.zeros((4, 3, 3)), np.zeros((4, 2)))
     with pytest.raises(ValueError, match=r"flat observations must have shape"):
-        task_spaces.split_agent_observation(np.zeros((4, 21)))
+        task_spaces.split_agent_observation(np.zeros((4, 21)), own_dim=10)
 
 
 # ---------------------------------------------------------------------- 3. numpy numbers in the config

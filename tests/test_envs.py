@@ -38,8 +38,8 @@ def test_spaces_and_constructor_keywords():
     env = gym.make("UAVURLLC-v0", n_uavs=6, init="random")
     obs, info = env.reset(seed=0)
     assert env.action_space == gym.spaces.MultiDiscrete([8] * 6)
-    assert obs["own"].shape == (6, 10) and obs["others"].shape == (6, 5, 3)
-    assert obs["observable"].shape == (6, 5) and obs["state"].shape == (2 * (6 * 30 + 2),)
+    assert obs["own"].shape == (6, 11) and obs["others"].shape == (6, 5, 3)  # own: 10 and the remaining time
+    assert obs["observable"].shape == (6, 5) and obs["state"].shape == (2 * (6 * 30 + 2) + 1,)
     assert env.observation_space.contains(obs)
     with pytest.raises(TypeError, match="n_uav"):
         gym.make("UAVURLLC-v0", n_uav=3)
@@ -50,22 +50,23 @@ def test_joint_env_for_any_number_of_uavs(n_uavs):
     env = gym.make("UAVURLLC-v0", n_uavs=n_uavs, init="perimeter")
     obs, _ = env.reset(seed=n_uavs)
     for _ in range(20):
-        obs, _, _, truncated, _ = env.step(env.action_space.sample())
+        obs, _, terminated, truncated, _ = env.step(env.action_space.sample())
         assert env.observation_space.contains(obs)
-    assert truncated
+    assert terminated and not truncated  # the time feature makes the end a terminal state
     pz = uav_urllc_v0.parallel_env(n_uavs=n_uavs, init="random")
     observations, _ = pz.reset(seed=0)
     assert all(pz.observation_space(agent).contains(o) for agent, o in observations.items())
     assert pz.state_space.contains(pz.state())
 
 
-def test_single_env_spaces_and_truncation():
-    env = gym.make("UAVURLLCSingle-v0")
+@pytest.mark.parametrize("time_feature", [True, False])
+def test_single_env_spaces_and_episode_end(time_feature):
+    env = gym.make("UAVURLLCSingle-v0", time_feature=time_feature)
     obs, _ = env.reset(seed=0)
-    assert env.observation_space.shape == (10,) and env.action_space == gym.spaces.Discrete(8)
+    assert env.observation_space.shape == (10 + time_feature,) and env.action_space == gym.spaces.Discrete(8)
     for t in range(20):
         obs, reward, terminated, truncated, info = env.step(4)
-        assert not terminated and truncated == (t == 19)
+        assert (terminated, truncated) == ((t == 19 and time_feature), (t == 19 and not time_feature))
         assert set(METRIC_KEYS) <= set(info)
     with pytest.raises(ValueError, match="exactly one UAV"):
         gym.make("UAVURLLCSingle-v0", n_uavs=2)
@@ -143,7 +144,7 @@ def test_same_seed_same_trajectory_other_seed_differs():
     assert not gym.utils.env_checker.data_equivalence(a, c)
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"init": "random"}, {"target_motion": "random_waypoint"}])
+@pytest.mark.parametrize("kwargs", [{}, {"init": "random"}, {"target_motion": "random_waypoint", "time_feature": False}])
 def test_batched_vec_env_equals_single_envs_step_for_step(kwargs):
     """Environment i of the batch seeded s replays gym.make(...).reset(seed=s + i), across auto-resets."""
     n_envs, seed, steps = 5, 100, 45
@@ -160,13 +161,13 @@ def test_batched_vec_env_equals_single_envs_step_for_step(kwargs):
                 np.testing.assert_array_equal(vec_obs[key][i], single_obs[i][key])
         vec_obs, rewards, dones, infos = venv.step(actions[t])
         for i, env in enumerate(singles):
-            obs, reward, _, truncated, info = env.step(actions[t, i])
-            assert rewards[i] == np.float32(reward) and dones[i] == truncated
+            obs, reward, terminated, truncated, info = env.step(actions[t, i])
+            assert rewards[i] == np.float32(reward) and dones[i] == (terminated or truncated)
             assert {k: infos[i][k] for k in METRIC_KEYS} == {k: info[k] for k in METRIC_KEYS}
             np.testing.assert_array_equal(infos[i]["agent_rewards"], info["agent_rewards"])
             assert info["agent_rewards"].sum() == pytest.approx(reward, abs=1e-5)
-            if truncated:
-                assert infos[i]["TimeLimit.truncated"]
+            if terminated or truncated:
+                assert infos[i].get("TimeLimit.truncated", False) == truncated
                 for key in obs:
                     np.testing.assert_array_equal(infos[i]["terminal_observation"][key], obs[key])
                 obs, _ = env.reset()
@@ -176,8 +177,8 @@ def test_batched_vec_env_equals_single_envs_step_for_step(kwargs):
 def test_sb3_vec_env_api():
     venv = uav_urllc.make_uav_vec_env(n_envs=3, seed=0)
     obs = venv.reset()
-    assert venv.observation_space["own"].shape == (4, 10)
-    assert obs["own"].shape == (3, 4, 10)
+    assert venv.observation_space["own"].shape == (4, 11)
+    assert obs["own"].shape == (3, 4, 11)
     for _ in range(20):
         obs, rewards, dones, infos = venv.step(np.stack([venv.action_space.sample() for _ in range(3)]))
     assert dones.all() and all("episode" in info for info in infos)  # VecMonitor statistics
@@ -197,11 +198,11 @@ def test_gymnasium_make_vec_vector_entry_point():
     np.testing.assert_array_equal(obs["state"][2], single_obs["state"])
     for _ in range(20):
         obs, rewards, terminated, truncated, infos = venv.step(venv.action_space.sample())
-        assert infos["latency_s"].shape == (4,) and not terminated.any()
-    assert truncated.all() and infos["_final_obs"].all()
+        assert infos["latency_s"].shape == (4,) and not truncated.any()
+    assert terminated.all() and infos["_final_obs"].all()
     assert set(infos["final_info"][0]) == {*METRIC_KEYS, "agent_rewards"}
     np.testing.assert_allclose(infos["agent_rewards"].sum(-1), rewards, rtol=1e-6)
-    assert infos["final_obs"][1]["own"].shape == (4, 10)
+    assert infos["final_obs"][1]["own"].shape == (4, 11)
     assert np.all(obs["own"][:, :, 0:2] == obs["own"][:, :, 5:7])  # auto-reset: a fresh episode
 
 
@@ -243,12 +244,12 @@ def test_pettingzoo_faces_agree_with_the_joint_env():
     env = uav_urllc_v0.parallel_env()
     assert env.metadata["name"] == "uav_urllc_v0"
     assert env.possible_agents == ["uav_0", "uav_1", "uav_2", "uav_3"]
-    assert env.observation_space("uav_0").shape == (22,) and env.state_space.shape == (180,)
+    assert env.observation_space("uav_0").shape == (23,) and env.state_space.shape == (181,)
     obs, _ = env.reset(seed=5)
     joint = gym.make("UAVURLLC-v0")
     joint_obs, _ = joint.reset(seed=5)
     np.testing.assert_array_equal(env.state(), joint_obs["state"])
-    np.testing.assert_array_equal(obs["uav_2"][:10], joint_obs["own"][2])
+    np.testing.assert_array_equal(obs["uav_2"][:11], joint_obs["own"][2])
     actions = {agent: i for i, agent in enumerate(env.agents)}
     _, rewards, _, _, infos = env.step(actions)
     _, reward, _, _, info = joint.step(np.arange(4))

@@ -76,11 +76,12 @@ def test_evaluate_records_attention_of_gaxnet():
 
 
 def test_evaluate_plays_the_task_the_model_observes():
-    timed = GAXNetQMIX(gym.make("UAVURLLC-v0", time_feature=True), seed=0)
+    timed = GAXNetQMIX("UAVURLLC-v0", seed=0)
     result = evaluate(timed, n_episodes=2, seed=0)  # the time feature, as the model learnt it
     assert result.config.time_feature and result.returns.shape == (2,)
-    assert not evaluate(GAXNetQMIX("UAVURLLC-v0", seed=0), n_episodes=2).config.time_feature  # the paper's
-    assert not evaluate(GreedyChasePolicy(), n_episodes=2).config.time_feature
+    paper = GAXNetQMIX(gym.make("UAVURLLC-v0", time_feature=False), seed=0)
+    assert not evaluate(paper, n_episodes=2).config.time_feature  # the paper's observation
+    assert evaluate(GreedyChasePolicy(), n_episodes=2).config.time_feature  # no observation space: the default task
     with pytest.raises(ValueError, match="observation 'own' has shape"):
         evaluate(timed, n_episodes=2, time_feature=False)  # asked for explicitly: the mismatch is reported
 

@@ -180,7 +180,7 @@ def test_policy_kwargs(policy_kwargs):
     model.learn(100)
     if policy_kwargs.get("share_parameters"):
         assert model.q_net.f_own.weight.shape[0] == 1
-        assert model.q_net.f_own.in_features == 10 + 4  # own features + one-hot agent id
+        assert model.q_net.f_own.in_features == 11 + 4  # own features (with the remaining time) + one-hot agent id
 
 
 @pytest.mark.parametrize(
@@ -204,10 +204,12 @@ def test_td_lambda_zero_gives_one_step_targets():
     expected = batch.rewards + model.gamma * (1 - batch.terminated) * next_value
     targets = td_lambda_targets(batch.rewards, batch.terminated, batch.mask, next_value, model.gamma, 0.0)
     th.testing.assert_close(targets, expected)
-    # lambda = 1 on a full episode: the discounted return bootstrapped from the final observation
-    rewards = batch.rewards[0, :, 0]
+    # lambda = 1 on a full episode: the discounted return, bootstrapped from the final observation unless the end is
+    # terminal (as the time feature makes it)
+    rewards, end_is_terminal = batch.rewards[0, :, 0], batch.terminated[0, -1, 0]
     steps = rewards.shape[0]
-    monte_carlo = sum(model.gamma**k * rewards[k] for k in range(steps)) + model.gamma**steps * next_value[0, -1, 0]
+    bootstrap = model.gamma**steps * (1 - end_is_terminal) * next_value[0, -1, 0]
+    monte_carlo = sum(model.gamma**k * rewards[k] for k in range(steps)) + bootstrap
     targets = td_lambda_targets(batch.rewards, batch.terminated, batch.mask, next_value, model.gamma, 1.0)
     th.testing.assert_close(targets[0, 0, 0], monte_carlo)
 

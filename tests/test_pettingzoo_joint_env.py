@@ -66,8 +66,8 @@ def first_two(own, n):
 
 
 def uav_pairs(own, n):
-    """The UAV face's flat observation is own (10) then, per other agent, 3 pair features and the flag e."""
-    pairs = own[10:].reshape(-1, 4)
+    """The UAV face's flat observation is own (10 and the remaining time) then, per other agent, 3 pair features and e."""
+    pairs = own[11:].reshape(-1, 4)
     return pairs[:, :3], pairs[:, 3]
 
 
@@ -176,8 +176,8 @@ def test_pair_features_on_the_uav_face_match_the_native_joint_observation():
     rng, seen = np.random.default_rng(0), 0.0
     for _ in range(6):
         seen += obs["observable"].sum()
-        flat = np.stack([ref_obs[agent] for agent in reference.possible_agents])  # (N, 22)
-        _, others, observable = split_agent_observation(flat, own_dim=10, pair_dim=3)
+        flat = np.stack([ref_obs[agent] for agent in reference.possible_agents])  # (N, 23)
+        _, others, observable = split_agent_observation(flat, own_dim=11, pair_dim=3)
         np.testing.assert_array_equal(obs["own"], flat)
         np.testing.assert_array_equal(obs["others"], others)
         np.testing.assert_array_equal(obs["observable"], observable)

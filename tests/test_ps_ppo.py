@@ -45,7 +45,7 @@ def _rollout(env, seed: int, actions: np.ndarray) -> np.ndarray:
 
 def test_seeded_env_replays_and_matches_the_joint_env():
     env = make_ps_ppo_env(n_envs=2)
-    assert env.num_envs == 8 and env.observation_space.shape == (22,)
+    assert env.num_envs == 8 and env.observation_space.shape == (23,)
     assert env.seed(7) == [7] * 4 + [8] * 4
     actions = np.random.default_rng(0).integers(0, 8, size=(45, 8))  # past two episode ends
     first = _rollout(env, 7, actions)
@@ -57,14 +57,15 @@ def test_seeded_env_replays_and_matches_the_joint_env():
     # Copy j replays environment j of the joint VecEnv seeded 7, and the PettingZoo env seeded 7 + j.
     joint = UAVURLLCVecEnv(2)
     joint.seed(7)
-    assert np.array_equal(first[0], flat_observations(joint.reset()).reshape(8, 22))
+    assert np.array_equal(first[0], flat_observations(joint.reset()).reshape(8, 23))
     pz_obs, _ = uav_urllc_v0.parallel_env().reset(seed=8)
     assert np.array_equal(first[0][4:], np.stack([pz_obs[agent] for agent in sorted(pz_obs)]))
 
 
-def test_episode_end_is_a_time_limit_and_monitored():
-    env = make_ps_ppo_env(n_envs=1, seed=0, n_uavs=3, max_cycles=5)
-    assert env.num_envs == 3 and env.observation_space.shape == (18,)
+@pytest.mark.parametrize("time_feature", [True, False])
+def test_episode_end_is_terminal_or_a_time_limit_and_monitored(time_feature):
+    env = make_ps_ppo_env(n_envs=1, seed=0, n_uavs=3, max_cycles=5, time_feature=time_feature)
+    assert env.num_envs == 3 and env.observation_space.shape == (18 + time_feature,)
     env.reset()
     total = 0.0
     for slot in range(1, 6):
@@ -73,8 +74,8 @@ def test_episode_end_is_a_time_limit_and_monitored():
         total += float(rewards[0])
         assert dones.dtype == bool and dones.tolist() == [slot == 5] * 3
     for info in infos:
-        assert info["TimeLimit.truncated"] is True
-        assert info["terminal_observation"].shape == (18,)
+        assert info["TimeLimit.truncated"] is not time_feature  # with the remaining time as an input, a true end
+        assert info["terminal_observation"].shape == (18 + time_feature,)
         assert info["episode"]["l"] == 5 and info["episode"]["r"] == pytest.approx(total, abs=1e-5)
 
 
@@ -103,7 +104,7 @@ def test_flat_observations_equal_pettingzoo():
     greedy, flags = GreedyChasePolicy(), set()
     while pz_env.agents:
         flat = flat_observations(joint_obs)
-        assert flat.dtype == np.float32 and flat.shape == (4, 22)
+        assert flat.dtype == np.float32 and flat.shape == (4, 23)
         assert np.array_equal(flat, np.stack([pz_obs[agent] for agent in pz_env.possible_agents]))
         flags.update(np.unique(joint_obs["observable"]).tolist())
         action, _ = greedy.predict(joint_obs)
@@ -143,7 +144,7 @@ def test_shared_policy_actor_on_the_joint_env():
         expected.append(total)
     assert returns == pytest.approx(expected, abs=1e-4)
 
-    with pytest.raises(ValueError, match="observations of size 22"):
+    with pytest.raises(ValueError, match="observations of size 23"):
         actor.predict(UAVURLLCVecEnv(1, n_uavs=3).reset())
 
 
@@ -170,12 +171,12 @@ def _train_mappo(seed: int) -> MAPPO:
 def test_mappo_critic_reads_the_state_and_its_actor_does_not():
     model = _train_mappo(0)
     state_dim = uav_urllc_v0.parallel_env().state_space.shape[0]
-    assert model.policy.actor_dim == 22 and model.observation_space.shape == (22 + state_dim,)
+    assert model.policy.actor_dim == 23 and model.observation_space.shape == (23 + state_dim,)
     env = make_ps_ppo_env(n_envs=1, seed=5, with_state=True)
     observation = env.reset()
-    np.testing.assert_array_equal(observation[:, 22:], np.tile(env.venv.venv.venv.vec_envs[0].par_env.state(), (4, 1)))
+    np.testing.assert_array_equal(observation[:, 23:], np.tile(env.venv.venv.venv.vec_envs[0].par_env.state(), (4, 1)))
     changed = observation.copy()
-    changed[:, 22:] = np.random.default_rng(0).normal(size=changed[:, 22:].shape)  # another global state
+    changed[:, 23:] = np.random.default_rng(0).normal(size=changed[:, 23:].shape)  # another global state
     policy = model.policy
     with th.no_grad():
         before, after = (policy.obs_to_tensor(x)[0] for x in (observation, changed))

@@ -42,6 +42,10 @@ def test_a_finished_run_counts_only_with_the_same_identity(tmp_path):
     trained = RunSpec("qmix", "paper", 0, 20, 10, 4, 4, str(tmp_path), overrides=(("batch_size", 4),))
     assert trained.identity()["hyperparams"]["batch_size"] == 4
     assert trained.identity() != RunSpec("qmix", "paper", 0, 30, 10, 4, 4, str(tmp_path)).identity()
+    # the task as resolved, its defaults included: the paper's observation is not the default one
+    assert trained.identity()["task_config"]["time_feature"] is False  # the paper Zoo entry's
+    defaults = RunSpec("qmix", "paper", 0, 20, 10, 4, 4, str(tmp_path), hparams="defaults")
+    assert defaults.identity()["task_config"]["time_feature"] is True  # UAVURLLCConfig's default
 
 
 def test_the_cli_refuses_stale_runs_and_aggregates_exactly_the_runs_asked(tmp_path, capsys):

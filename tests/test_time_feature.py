@@ -25,8 +25,9 @@ def random_actions(rng, num_envs, n_uavs=4):
 
 
 # ---------------------------------------------------------------- config, dimensions and spaces
-def test_default_config_is_unchanged():
-    cfg = UAVURLLCConfig()
+def test_the_default_has_the_time_feature_and_the_paper_observation_is_one_flag_away():
+    assert UAVURLLCConfig() == UAVURLLCConfig(time_feature=True)
+    cfg = UAVURLLCConfig(time_feature=False)
     assert cfg.time_feature is False and cfg.time_limit_is_terminal is False
     assert (cfg.kinematic_dim, cfg.time_dim, cfg.own_dim, cfg.flat_obs_dim, cfg.state_dim) == (10, 0, 10, 22, 180)
     assert task_spaces.state_space(cfg).shape == (180,)
@@ -46,7 +47,7 @@ def test_default_config_is_unchanged():
 @pytest.mark.parametrize("n_uavs", [1, 2, 4, 6])
 def test_dimensions_and_spaces_with_the_time_feature(n_uavs):
     init = "corners" if n_uavs <= 4 else "perimeter"
-    base = UAVURLLCConfig(n_uavs=n_uavs, init=init)
+    base = UAVURLLCConfig(n_uavs=n_uavs, init=init, time_feature=False)
     cfg = base.replace(time_feature=True)
     assert cfg.time_dim == 1 and cfg.own_dim == base.own_dim + 1 == 11 and cfg.time_limit_is_terminal
     assert cfg.flat_obs_dim == base.flat_obs_dim + 1 == 11 + 4 * (n_uavs - 1)
@@ -163,7 +164,7 @@ def test_sb3_vec_env_terminal_observation_and_no_time_limit_flag():
 
 
 def test_sb3_vec_env_without_the_option_still_flags_the_time_limit():
-    venv = UAVURLLCVecEnv(2)
+    venv = UAVURLLCVecEnv(2, time_feature=False)
     venv.reset()
     for _ in range(T):
         _, _, dones, infos = venv.step(np.zeros((2, 4), dtype=int))
@@ -248,7 +249,7 @@ def test_env_checkers_pass(quiet_sb3_shape_warnings):
     [{}, {"init": "random", "target_motion": "random_waypoint"}, {"normalize_obs": False, "observation_radius": 800.0}],
 )
 def test_rewards_positions_infos_and_other_features_are_invariant(config):
-    plain, timed = UAVURLLCVecEnv(4, **config), UAVURLLCVecEnv(4, time_feature=True, **config)
+    plain, timed = UAVURLLCVecEnv(4, time_feature=False, **config), UAVURLLCVecEnv(4, **config)
     for venv in (plain, timed):
         venv.seed(11)
     obs_plain, obs_timed = plain.reset(), timed.reset()
@@ -279,7 +280,7 @@ def test_rewards_positions_infos_and_other_features_are_invariant(config):
 
 
 def test_single_uav_env_is_invariant():
-    plain, timed = gym.make("UAVURLLCSingle-v0"), gym.make("UAVURLLCSingle-v0", time_feature=True)
+    plain, timed = gym.make("UAVURLLCSingle-v0", time_feature=False), gym.make("UAVURLLCSingle-v0")
     obs_plain, _ = plain.reset(seed=9)
     obs_timed, _ = timed.reset(seed=9)
     rng = np.random.default_rng(3)
@@ -308,7 +309,7 @@ def _greedy_play(n_episodes=100, seed=0, **config):
 
 
 def test_greedy_chase_acts_the_same_with_the_time_feature():
-    mean_plain, actions_plain = _greedy_play()
-    mean_timed, actions_timed = _greedy_play(time_feature=True)
+    mean_plain, actions_plain = _greedy_play(time_feature=False)
+    mean_timed, actions_timed = _greedy_play()
     np.testing.assert_array_equal(actions_timed, actions_plain)
     assert mean_timed == mean_plain == pytest.approx(27.55, abs=0.1)

@@ -4,7 +4,7 @@ Importing this package registers the Gymnasium ids:
 
 * ``UAVURLLC-v0``: the joint multi-agent task (``Dict`` observation, ``MultiDiscrete([8] * N)``),
   with a vector entry point for ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``;
-* ``UAVURLLCSingle-v0``: one UAV, ``Box(10)`` observation, ``Discrete(8)``;
+* ``UAVURLLCSingle-v0``: one UAV, ``Box(11)`` observation (``Box(10)`` with ``time_feature=False``), ``Discrete(8)``;
 * presets beyond the paper: ``UAVURLLCRandomInit-v0`` (``init="random"``), ``UAVURLLC6-v0`` and
   ``UAVURLLC8-v0`` (6 and 8 UAVs starting evenly spaced on the boundary).
 

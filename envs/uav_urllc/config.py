@@ -110,12 +110,12 @@ class UAVURLLCConfig:
     :param reward_approach: r^{n,c} outside the range but closer than one slot earlier (paper: 0.05)
     :param reward_otherwise: r^{n,c} otherwise (paper: -0.01)
     :param collision_penalty: r^{i,n,m} per ordered colliding pair (paper: -0.5, so -1 per pair)
-    :param time_feature: make the task an explicit finite-horizon one (beyond the paper; Pardo et al.
-        2018, "Time Limits in Reinforcement Learning"): every UAV's own features and the global state
-        end with the remaining fraction of the episode (T - t) / T, and the last slot is a
+    :param time_feature: make the task an explicit finite-horizon one (default; beyond the paper: Pardo
+        et al. 2018, "Time Limits in Reinforcement Learning"): every UAV's own features and the global
+        state end with the remaining fraction of the episode (T - t) / T, and the last slot is a
         termination instead of a truncation (``docs/task.rst``, section Time feature). Rewards,
         dynamics and random streams do not change. The constructors' default learning rule needs it
-        (``docs/algorithm.rst``, section Defaults)
+        (``docs/algorithm.rst``, section Defaults); ``False`` gives the paper's observation
     :param shaping_separation: weight w of the separation term of the task's shaping potential
         (:class:`uav_urllc.shaping.DistancePotential`; beyond the paper): a hint offered to learners
         that shape their training reward, never part of the reward, the observations or the dynamics
@@ -153,7 +153,7 @@ class UAVURLLCConfig:
     reward_approach: float = 0.05
     reward_otherwise: float = -0.01
     collision_penalty: float = -0.5
-    time_feature: bool = False
+    time_feature: bool = True
     shaping_separation: float = 5.0
 
     def __post_init__(self) -> None:

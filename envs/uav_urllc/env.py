@@ -71,12 +71,13 @@ class _CoreEnv(LearnerHooks, gym.Env):
 class UAVURLLCEnv(_CoreEnv):
     """``UAVURLLC-v0``: N fixed-wing UAVs keep a moving ground user in URLLC range, avoiding each other.
 
-    * observation: ``Dict(own=Box(N, 10), others=Box(N, N-1, 3), observable=Box(N, N-1), state=Box(S))``
-      (``docs/algorithm.rst``, section Observation contract; S = 180 for N = 4); with
-      ``time_feature=True``, ``own`` is ``Box(N, 11)`` and S = 181 (``docs/task.rst``, section Time feature);
+    * observation: ``Dict(own=Box(N, 11), others=Box(N, N-1, 3), observable=Box(N, N-1), state=Box(S))``
+      (``docs/algorithm.rst``, section Observation contract; S = 181 for N = 4; the own features end with
+      the remaining time, ``docs/task.rst``, section Time feature); the paper's ``own`` is ``Box(N, 10)``
+      and S = 180 with ``time_feature=False``;
     * action: ``MultiDiscrete([8] * N)``, one compass move per UAV (E, W, N, S, NE, NW, SE, SW);
-    * reward: the team reward of the paper; truncation after ``episode_length`` (20) slots
-      (termination with ``time_feature=True``);
+    * reward: the team reward of the paper; termination after ``episode_length`` (20) slots
+      (truncation with ``time_feature=False``);
     * info: the per-slot URLLC metrics (:data:`uav_urllc.core.METRIC_KEYS`).
 
     Keyword arguments other than ``render_mode`` and ``config`` are fields of
@@ -101,7 +102,8 @@ class UAVURLLCEnv(_CoreEnv):
 class UAVURLLCSingleEnv(_CoreEnv):
     """``UAVURLLCSingle-v0``: one UAV keeps the moving ground user in URLLC range.
 
-    Observation ``Box(10)`` (the UAV's own features; ``Box(11)`` with ``time_feature=True``), action
+    Observation ``Box(11)`` (the UAV's own features and the remaining time; the paper's ``Box(10)`` with
+    ``time_feature=False``), action
     ``Discrete(8)``; usable as is by SB3's DQN and PPO. The other keyword arguments are config fields
     (``n_uavs`` is fixed to 1).
     """

@@ -55,12 +55,12 @@ def flatten_agent_observation(own: np.ndarray, others: np.ndarray, observable: n
     return np.concatenate([own, pairs.reshape(*lead, pairs.shape[-2] * pairs.shape[-1])], axis=-1)
 
 
-def split_agent_observation(
-    flat: np.ndarray, own_dim: int = 10, pair_dim: int = 3
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def split_agent_observation(flat: np.ndarray, own_dim: int, pair_dim: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The parts ``own``, ``others`` and ``observable`` of flat per-agent observations (see :func:`flatten_agent_observation`).
 
     :param flat: ``(..., N, D)`` with D = ``own_dim + (pair_dim + 1) (N - 1)``
+    :param own_dim: ``config.own_dim`` (11 by default, 10 with ``time_feature=False``)
+    :param pair_dim: ``config.pair_dim`` (3)
     :return: ``own`` ``(..., N, own_dim)``, ``others`` ``(..., N, N - 1, pair_dim)`` and ``observable``
         ``(..., N, N - 1)``, contiguous copies
     """

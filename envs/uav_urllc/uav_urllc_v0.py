@@ -23,15 +23,15 @@ Manual control       No
 Agents               ``agents = ["uav_0", ..., "uav_{N-1}"]`` (N = 4 by default)
 Action shape         (1,)
 Action values        0..7
-Observation shape    (10 + 4 (N - 1),): 22 for N = 4 (one more with ``time_feature=True``)
+Observation shape    (11 + 4 (N - 1),): 23 for N = 4 (the paper's 22 with ``time_feature=False``)
 Observation values   lengths divided by the grid side L (``normalize_obs=True``); flags in {0, 1}
-State shape          (2 (22 N + 2),): 180 for N = 4 (181 with ``time_feature=True``)
+State shape          (2 (22 N + 2) + 1,): 181 for N = 4 (the paper's 180 with ``time_feature=False``)
 Average total reward greedy chase about 27, uniform random about 2 (the team reward, per agent)
 ==================== ====================================================================
 
 **Observation** of UAV n at slot t (the paper's o^n_t): its own features
 ``[x_t, y_t, l^{n,c}_t, d^{n,c}_t, x_{t-1}, y_{t-1}, l^{n,c}_{t-1}, d^{n,c}_{t-1}]`` (l^{n,c} = vector
-to the ground user, d^{n,c} its length), then for every other UAV m in increasing order
+to the ground user, d^{n,c} its length) and the time feature, then for every other UAV m in increasing order
 ``[e l^{n,m}_t, e d^{n,m}_t, e]`` where e = 1 when m is within ``observation_radius`` (all zero otherwise).
 
 **State** ``[o^1_t .. o^N_t, l^c_t, o^1_{t-1} .. o^N_{t-1}, l^c_{t-1}]`` with l^c the user's position.
@@ -40,11 +40,12 @@ to the ground user, d^{n,c} its length), then for every other UAV m in increasin
 (938.35 m by default), 0.05 outside it when it got closer, -0.01 otherwise; each colliding pair
 (closer than 563 m) costs 1.0 in total.
 
-**Episode**: ``max_cycles`` (20) slots, then every agent is truncated; collisions never end it.
+**Episode**: ``max_cycles`` (20) slots, then every agent is terminated; collisions never end it.
 
-**Time feature** (``time_feature=True``, beyond the paper): the own features end with the remaining
-fraction of the episode ``(T - t) / T`` (1 at reset, 0 in the last observation), the state ends with
-it once, and the end of the episode is a termination (every agent terminated, none truncated).
+**Time feature** (``time_feature=True``, the default; beyond the paper): the own features end with the
+remaining fraction of the episode ``(T - t) / T`` (1 at reset, 0 in the last observation), the state ends
+with it once, and the end of the episode is a termination (every agent terminated, none truncated).
+``time_feature=False`` gives the paper's observation and state, and truncates every agent at the end.
 
 **Infos**: every agent's info holds the slot's URLLC metrics of the served user: ``latency_s``
 (``inf`` when infeasible), ``log10_error_rate``, ``error_rate``, ``serving_uav``, ``n_in_range``,

@@ -131,7 +131,9 @@ class RunSpec:
     def identity(self) -> dict[str, Any]:
         """Everything that determines the run's result, as JSON values (the output folder is not part of it).
 
-        A reference is not trained: its identity leaves out the training budget and hyperparameters.
+        A reference is not trained: its identity leaves out the training budget and hyperparameters. A task with a
+        config dataclass (the UAV task's) adds the whole config, its defaults included, so that a change of a default
+        refuses the runs made before it.
         """
         import sb3_gaxnet
 
@@ -143,6 +145,9 @@ class RunSpec:
             "env_kwargs": env_kwargs(self.variant),
             "version": sb3_gaxnet.__version__,
         }
+        config = self.config()
+        if dataclasses.is_dataclass(config):
+            identity["task_config"] = dataclasses.asdict(config)
         if is_trained(self.learner):
             identity.update(
                 {self.task.unit: self.budget},
