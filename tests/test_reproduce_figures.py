@@ -4,6 +4,7 @@ import csv
 import math
 import struct
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
@@ -22,8 +23,10 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 @pytest.fixture(scope="module")
 def results():
-    # untrained, with the paper's single head: on seed 0 its UAVs meet, so its evaluation has attention and SRs
-    model = GAXNetQMIX("UAVURLLC-v0", seed=0, device="cpu", policy_kwargs={"dueling": False})
+    # untrained, with the paper's observation and single head: on seed 0 its UAVs meet, so its evaluation has attention
+    # and SRs for every pair
+    paper_env = gym.make("UAVURLLC-v0", time_feature=False)
+    model = GAXNetQMIX(paper_env, seed=0, device="cpu", policy_kwargs={"dueling": False})
     return {
         "GAXNet": evaluate(model.policy, n_episodes=N_EPISODES),
         "Greedy": evaluate(uav_urllc.GreedyChasePolicy(), n_episodes=N_EPISODES),
