@@ -18,9 +18,9 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
-## Train GAXNet-QMIX on UAVURLLC-v0 with its recommended configuration, zoo_configs/gaxnet_qmix_tuned.yml (RL Zoo layout under logs/).
+## Train GAXNet-QMIX on UAVURLLC-v0 with the constructor's defaults, zoo_configs/gaxnet_qmix_defaults.yml (RL Zoo layout under logs/).
 train: $(STAMP)
-	$(PY) -m sb3_gaxnet.train --algo gaxnet_qmix --env UAVURLLC-v0 --conf-file gaxnet_qmix_tuned --seed 0 --progress -f logs $(ARGS)
+	$(PY) -m sb3_gaxnet.train --algo gaxnet_qmix --env UAVURLLC-v0 --conf-file gaxnet_qmix_defaults --seed 0 --progress -f logs $(ARGS)
 
 ## The default test suite (fast); `make test-slow` runs the learning checks.
 test: $(STAMP)

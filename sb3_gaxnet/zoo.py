@@ -232,8 +232,9 @@ def load_hyperparams(name: str, env_id: str, fallback: str | None = "UAVURLLC-v0
 
 
 def algorithm_of(name: str) -> str:
-    """The algorithm of the packaged hyperparameter file ``name``: its name without ``_fast`` or ``_tuned``."""
-    algo = name.removesuffix("_fast").removesuffix("_tuned")
+    """The algorithm of the packaged hyperparameter file ``name``: its name without ``_fast``, ``_tuned`` or
+    ``_defaults``."""
+    algo = name.removesuffix("_fast").removesuffix("_tuned").removesuffix("_defaults")
     if algo not in ALGORITHMS:
         refuse_per_agent(config_path(name))
         raise ZooConfigError(f"zoo_configs/{name}.yml is for none of the algorithms {sorted(ALGORITHMS)}; pass algo")

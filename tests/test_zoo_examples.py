@@ -163,6 +163,21 @@ def test_make_model_builds_a_zoo_files_model():
         make_model("gaxnet_qmix", algo="qmix")
 
 
+@pytest.mark.parametrize("env_id", ["UAVURLLC-v0", "MPESimpleSpread-v4"])
+def test_the_defaults_file_builds_what_the_constructor_builds(env_id):
+    """``make train``'s file names no hyperparameter: its model is ``GAXNetQMIX(env_id)``, weights included."""
+    if env_id.startswith("MPE"):
+        pytest.importorskip("mpe2")
+    model, plain = make_model("gaxnet_qmix_defaults", env_id=env_id, seed=0), GAXNetQMIX(env_id, seed=0)
+    assert set(load_hyperparams("gaxnet_qmix_defaults", env_id)) == {"n_timesteps", "policy"}
+    for attribute in ("n_envs", "gamma", "td_lambda", "batch_size", "gradient_steps", "target_update_interval"):
+        assert getattr(model, attribute) == getattr(plain, attribute), attribute
+    assert model.lr_schedule(0.5) == plain.lr_schedule(0.5) and type(model.replay_buffer) is type(plain.replay_buffer)
+    assert model.observation_space == plain.observation_space
+    mine, theirs = model.policy.state_dict(), plain.policy.state_dict()
+    assert mine.keys() == theirs.keys() and all(np.array_equal(mine[key], theirs[key]) for key in mine)
+
+
 def test_zoo_optimize_two_trials(tmp_path):
     out = _run(
         [
@@ -240,7 +255,8 @@ def test_every_packaged_zoo_file_builds_its_model(name, quiet_sb3_shape_warnings
         params["batch_size"] = 4  # train within the first rollout
     config = UAVURLLCConfig(**params.get("env_kwargs", {}))
     model, actor = build_learner(learner, params, 0, config)
-    model.learn(20 * params["n_envs"])
-    assert model.num_timesteps >= 20 * params["n_envs"]
+    n_envs = params.get("n_envs", 1)
+    model.learn(20 * n_envs)
+    assert model.num_timesteps >= 20 * n_envs
     actions, _ = actor(model).predict(make_uav_vec_env(2, seed=0, config=config).reset(), deterministic=True)
     assert actions.shape == (2, config.n_uavs)
