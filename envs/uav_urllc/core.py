@@ -455,7 +455,7 @@ class UAVURLLCCore:
         self._flat[index] = flat
 
     def flat_observation(self) -> np.ndarray:
-        """The paper's per-agent observations o^n_t, float32 ``(B, N, D)`` (D = ``config.flat_obs_dim``, 23 for N = 4)."""
+        """The per-agent observations o^n_t, float32 ``(B, N, D)`` (D = ``config.flat_obs_dim``, 23 for N = 4)."""
         return self._flat.astype(np.float32)
 
     def global_state(self) -> np.ndarray:

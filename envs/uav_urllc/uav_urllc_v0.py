@@ -25,7 +25,7 @@ Action shape         (1,)
 Action values        0..7
 Observation shape    (11 + 4 (N - 1),): 23 for N = 4 (the paper's 22 with ``time_feature=False``)
 Observation values   lengths divided by the grid side L (``normalize_obs=True``); flags in {0, 1}
-State shape          (2 (22 N + 2) + 1,): 181 for N = 4 (the paper's 180 with ``time_feature=False``)
+State shape          (2 (N D + 2) + 1,), D = 10 + 4 (N - 1): 181 for N = 4 (the paper's 180 with ``time_feature=False``)
 Average total reward greedy chase about 27, uniform random about 2 (the team reward, per agent)
 ==================== ====================================================================
 
