@@ -19,8 +19,8 @@ view, the share of the exchanged representations' mass on pairs out of view, and
 ``--control`` adds, in the cells of the smallest radius, the control that tells exchanged information apart from the
 head input unlimited messages give: attention without exchange attending to every other UAV, those out of view
 included (``attend_unobserved=True``), whose runs go to ``<runs>/radius_<r>/control``; its row is in ``results.csv``
-and GAXNet minus it, paired by seed, in ``control.csv`` (the columns of ``gains.csv``). Give ``--control`` to
-``--aggregate-only`` too, or the tables leave the control out.
+and GAXNet minus it, paired by seed, in ``control.csv`` (the columns of ``gains.csv``). ``--control`` decides only
+what is trained: the tables hold every finished run, the control's included, with or without it.
 
 Run from the repository root:
 python docs/results/exchange/make_exchange.py --runs benchmark_runs_exchange --out docs/results/exchange
@@ -96,9 +96,9 @@ def cells(args: argparse.Namespace):
             yield n_uavs, radius
 
 
-def learners_of(args: argparse.Namespace, radius: float) -> list[str]:
-    """The learners of a cell: :data:`LEARNERS`, and with ``--control`` the control where the radius is the smallest."""
-    return [*LEARNERS, *(CONTROL if args.control and radius == min(RADII) else ())]
+def learners_of(radius: float) -> list[str]:
+    """The learners of a cell: :data:`LEARNERS`, and the control where the radius is the smallest."""
+    return [*LEARNERS, *(CONTROL if radius == min(RADII) else ())]
 
 
 @functools.cache
@@ -152,24 +152,25 @@ def main() -> None:
     specs = {
         (n, radius, learner, seed): spec_of(args, n, radius, learner, seed)
         for n, radius in cells(args)
-        for learner in learners_of(args, radius)
+        for learner in learners_of(radius)
         for seed in range(args.seeds)
     }
     if not args.aggregate_only:
         # cell after cell, so that a partial study has whole cells: those already begun, then the smallest radius
         # first, six UAVs before four (where the greedy chase is furthest from the ceiling); seed after seed in a cell
-        done = {key for key, spec in specs.items() if check_done(spec) or check_done(spec, journal_entry(args.out, key))}
+        trained = {key: spec for key, spec in specs.items() if args.control or key[2] not in CONTROL}
+        done = {key for key, spec in trained.items() if check_done(spec) or check_done(spec, journal_entry(args.out, key))}
         begun = {key[:2] for key in done}
-        order = sorted(specs, key=lambda k: (k[:2] not in begun, k[1], -k[0], k[3], list(LABELS).index(k[2])))
+        order = sorted(trained, key=lambda k: (k[:2] not in begun, k[1], -k[0], k[3], list(LABELS).index(k[2])))
         todo = [specs[key] for key in order if key not in done]
-        print(f"{len(todo)} of {len(specs)} runs to train", flush=True)
+        print(f"{len(todo)} of {len(trained)} runs to train", flush=True)
         run_all(todo, args.workers, run_one)
 
     rows, gains, controls, seen = [], [], [], []
     for n, radius in cells(args):
         finals: dict[str, dict[int, tuple[float, float]]] = {}
         views = []
-        for learner in learners_of(args, radius):
+        for learner in learners_of(radius):
             for seed in range(args.seeds):
                 key = (n, radius, learner, seed)
                 summary = finished(specs[key], journal_entry(args.out, key))
