@@ -210,18 +210,21 @@ def main() -> None:
     print("| N | radius (m) | learner | seeds | return [95 % CI] | collisions |\n| --- | --- | --- | --- | --- | --- |")
     for n, radius, label, seeds, value, low, high, collisions in rows:
         print(f"| {n} | {radius:g} | {label} | {seeds} | {value:.2f} [{low:.2f}, {high:.2f}] | {collisions:.2f} |")
-    print("\n| N | radius (m) | seeds | gain of exchange [95 % CI] |\n| --- | --- | --- | --- |")
-    for n, radius, seeds, gain, low, high in gains:
-        print(f"| {n} | {radius:g} | {seeds} | {gain:+.2f} [{low:+.2f}, {high:+.2f}] |")
+    print_differences("gain of exchange", gains)
     if controls:
-        print("\n| N | radius (m) | seeds | GAXNet minus the control [95 % CI] |\n| --- | --- | --- | --- |")
-        for n, radius, seeds, gain, low, high in controls:
-            print(f"| {n} | {radius:g} | {seeds} | {gain:+.2f} [{low:+.2f}, {high:+.2f}] |")
+        print_differences("GAXNet minus the control", controls)
     print("\n| N | radius (m) | GAXNet seeds | pairs in view | SR mass out of view | SR std across episodes |")
     print("| --- | --- | --- | --- | --- | --- |")
     for n, radius, seeds, in_view, out_of_view, spread in seen:
         print(f"| {n} | {radius:g} | {seeds} | {in_view:.3f} | {out_of_view:.3f} | {spread:.3f} |")
     print(f"wrote {args.out}")
+
+
+def print_differences(title: str, table: list[list]) -> None:
+    """A table of paired differences (the rows of ``gains.csv`` or ``control.csv``) as Markdown."""
+    print(f"\n| N | radius (m) | seeds | {title} [95 % CI] |\n| --- | --- | --- | --- |")
+    for n, radius, seeds, difference, low, high in table:
+        print(f"| {n} | {radius:g} | {seeds} | {difference:+.2f} [{low:+.2f}, {high:+.2f}] |")
 
 
 def write_csv(path: Path, header: list[str], rows: list[list]) -> None:
