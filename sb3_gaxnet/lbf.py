@@ -13,6 +13,16 @@ episode whose food is all collected is *terminated*, one that reaches the step l
 of the task). Each agent's observation is ``[food (x, y, level) x F, itself (x, y, level), the
 others (x, y, level) x (P-1)]``; the attention policies' pairwise features are where the other
 agents are relative to it and their levels (:func:`foraging_pair_features`).
+
+**A food slot without a food.** LBF observes a food slot with no food in it (a food collected, or one out of
+sight) as ``(-1, -1, 0)``: a position off the grid, past its top-left corner. A policy that has learnt to walk
+toward the foods' positions then walks into the top wall after the first food: QMIX trained 850 000 steps on
+the coop task collected one food of two in 36 of 40 greedy episodes and both in none, and the *same* network,
+shown the remaining food in the empty slot, collected both in 18 of 40 (mean return 0.475 against 0.70;
+``docs/results/diagnosis/README.md``, "LBF's empty food slot"). So the adapter's default
+(``empty_food="repeat"``) fills an empty slot with the first food in view: the slots always hold foods, and
+nothing is lost (two foods never share a cell, so a repeat is told apart from a second food).
+``empty_food="lbf"`` keeps LBF's own observation, as EPyMARL's results use it.
 """
 
 from __future__ import annotations
@@ -25,6 +35,8 @@ from sb3_gaxnet.common.wrappers import PettingZooJointEnv
 
 FORAGING_ID = "LBF-Foraging-8x8-2p-2f-coop-v3"
 _LBF_ID = "Foraging-8x8-2p-2f-coop-v3"
+#: The observations of an empty food slot :class:`ForagingParallelEnv` offers (its ``empty_food``).
+EMPTY_FOOD = ("repeat", "lbf")
 
 
 class ForagingParallelEnv(ParallelEnv):
@@ -32,12 +44,16 @@ class ForagingParallelEnv(ParallelEnv):
 
     :param env_id: an LBF id (``Foraging-...-v3``); partial-sight ids (``-2s``) list the players an
         agent sees first, so row j of its observation is not always the same agent
+    :param empty_food: how a food slot without a food is observed: ``"repeat"`` (default) as the first food in view
+        (none in view: LBF's ``(-1, -1, 0)``), ``"lbf"`` as LBF's ``(-1, -1, 0)``
     :param kwargs: keywords of LBF's ``ForagingEnv``
     """
 
     metadata = {"name": "lbforaging_v3", "render_modes": []}
 
-    def __init__(self, env_id: str = _LBF_ID, **kwargs) -> None:
+    def __init__(self, env_id: str = _LBF_ID, empty_food: str = "repeat", **kwargs) -> None:
+        if empty_food not in EMPTY_FOOD:
+            raise ValueError(f"empty_food must be one of {EMPTY_FOOD}, got {empty_food!r}")
         try:
             import lbforaging  # noqa: F401  (registers the Foraging ids)
         except ImportError as error:
@@ -48,6 +64,18 @@ class ForagingParallelEnv(ParallelEnv):
         self.possible_agents = [f"agent_{i}" for i in range(self.env.n_agents)]
         self.agents: list[str] = []
         self.max_cycles = int(self.env._max_episode_steps)
+        self.empty_food = empty_food
+
+    def _observe(self, observations) -> dict[str, np.ndarray]:
+        """Each agent's observation, its empty food slots filled as ``empty_food`` says."""
+        observations = [np.array(own, dtype=np.float32) for own in observations]
+        if self.empty_food == "repeat":
+            for own in observations:
+                foods = own[: 3 * self.env.max_num_food].reshape(-1, 3)  # a view: filled in place
+                empty = foods[:, 2] == 0
+                if empty.any() and not empty.all():
+                    foods[empty] = foods[~empty][0]
+        return dict(zip(self.agents, observations))
 
     def observation_space(self, agent: str) -> gym.spaces.Box:
         return self.env.observation_space[self.possible_agents.index(agent)]
@@ -58,16 +86,17 @@ class ForagingParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         observations, info = self.env.reset(seed=seed, options=options)
         self.agents = self.possible_agents[:]
-        return dict(zip(self.agents, observations)), {agent: dict(info) for agent in self.agents}
+        return self._observe(observations), {agent: dict(info) for agent in self.agents}
 
     def step(self, actions: dict[str, int]):
         observations, rewards, done, _, info = self.env.step(tuple(int(actions[agent]) for agent in self.agents))
         terminated = bool(done and self.env.field.sum() == 0)  # every food collected
         truncated = bool(done and not terminated)  # the step limit
         agents = self.agents
+        observed = self._observe(observations)
         self.agents = [] if done else agents
         return (
-            dict(zip(agents, observations)),
+            observed,
             {agent: float(reward) for agent, reward in zip(agents, rewards)},
             dict.fromkeys(agents, terminated),
             dict.fromkeys(agents, truncated),
@@ -85,16 +114,20 @@ def foraging_pair_features(own: np.ndarray, n: int, n_agents: int = 2) -> tuple[
     return relative, seen
 
 
-def make_foraging(reward: str = "sum", pair_features: bool = True, time_feature: bool = True) -> PettingZooJointEnv:
+def make_foraging(
+    reward: str = "sum", pair_features: bool = True, time_feature: bool = True, empty_food: str = "repeat"
+) -> PettingZooJointEnv:
     """LBF's ``Foraging-8x8-2p-2f-coop-v3`` as a joint env (the entry point of :data:`FORAGING_ID`).
 
     :param reward: how the agents' rewards become the team reward: ``"sum"`` (LBF's usual return), ``"mean"``
     :param pair_features: give the attention policies the other agent's relative position and level
     :param time_feature: the remaining time as an input, and the time limit a termination (``PettingZooJointEnv``;
         default True; False: the env's own observation)
+    :param empty_food: how a food slot without a food is observed (:class:`ForagingParallelEnv`)
     """
     pairs = foraging_pair_features if pair_features else None
-    return PettingZooJointEnv(ForagingParallelEnv(), pair_features=pairs, reward=reward, time_feature=time_feature)
+    parallel_env = ForagingParallelEnv(empty_food=empty_food)
+    return PettingZooJointEnv(parallel_env, pair_features=pairs, reward=reward, time_feature=time_feature)
 
 
 def register_envs() -> None:

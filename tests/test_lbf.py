@@ -39,6 +39,32 @@ def test_the_step_limit_is_a_truncation_and_collecting_everything_a_termination(
     assert all(terminations.values()) and not any(truncations.values())
 
 
+def _first_food_collected(env: ForagingParallelEnv):
+    """Steps ``env`` until one food of two is collected: the observations then, and the remaining food's (y, x, level)."""
+    env.reset(seed=0)
+    lbf = env.env
+    (y, x), (y2, x2) = zip(*np.nonzero(lbf.field))
+    lbf.field[y, x] = 0  # as if the first food were collected
+    observations, *_ = env.step(dict.fromkeys(env.possible_agents, 0))
+    return observations, [y2, x2, lbf.field[y2, x2]]
+
+
+def test_an_empty_food_slot_repeats_the_food_in_view_and_lbf_keeps_its_own():
+    observations, remaining = _first_food_collected(ForagingParallelEnv())
+    for own in observations.values():  # both slots hold the remaining food; the players are untouched
+        np.testing.assert_array_equal(own[:6], remaining * 2)
+    observations, remaining = _first_food_collected(ForagingParallelEnv(empty_food="lbf"))
+    for own in observations.values():
+        np.testing.assert_array_equal(own[:6], [*remaining, -1, -1, 0])
+    env = ForagingParallelEnv()
+    observations, _ = env.reset(seed=0)
+    env.env.field[:] = 0  # nothing in view: LBF's observation stays
+    observations, *_ = env.step(dict.fromkeys(env.possible_agents, 0))
+    np.testing.assert_array_equal(observations["agent_0"][:6], [-1, -1, 0, -1, -1, 0])
+    with pytest.raises(ValueError, match=r"empty_food must be one of .*'repeat'.*got 'zero'"):
+        ForagingParallelEnv(empty_food="zero")
+
+
 def test_qmix_and_gaxnet_train_on_foraging():
     for policy in ("RNNPolicy", "GAXNetPolicy"):
         model = GAXNetQMIX(policy, FORAGING_ID, batch_size=2, buffer_size=10, seed=0, policy_kwargs={"share_parameters": True})
