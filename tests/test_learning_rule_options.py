@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.common.buffers import EpisodeBatch, PrioritizedEpisodeReplayBuffer
 from sb3_gaxnet.common.reward_transforms import PotentialShaping, RewardScale, TrainingCost, make_reward_transforms
-from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, masked_td_error, training_rewards
+from sb3_gaxnet.gaxnet_qmix.targets import action_gap, loss_statistics, masked_td_error, td_loss, training_rewards
 from uav_urllc import UAVURLLCConfig, UAVURLLCCore, make_uav_vec_env
 from uav_urllc.core import agent_rewards
 from uav_urllc.shaping import CollisionCost, DistancePotential
@@ -459,6 +459,37 @@ def test_reward_scale_divides_by_the_running_standard_deviation_of_the_rewards()
     assert scale is model.reward_transforms[-1]  # the model's own statistics, saved with it
     with pytest.raises(ValueError, match="takes no term"):
         RewardScale(1.0, term=first_feature)
+
+
+def test_reward_scale_puts_the_target_networks_values_in_the_units_of_its_factor_now():
+    model = _collected(0.0, transforms=[RewardScale(1.0)], advantage_coef=0.5, agent_td_coef=1.0)
+    (scale,) = [t for t in model.learning_rule.transforms if isinstance(t, RewardScale)]
+    assert scale.target_coef is None and model.loss_coefficients()["target_scale"] == 1.0  # no target update yet
+    scale.on_target_update()
+    scale.observe(np.array([3.0, -3.0]))  # the reward's spread grows after the copy: the factor falls
+    factor = scale.loss_coef() / scale.target_coef
+    assert 0.0 < factor < 0.9 and model.loss_coefficients()["target_scale"] == pytest.approx(factor)
+    batch = model.replay_buffer.sample(4)
+    target_q, rule, coefficients = model.target_q_values(batch), model.learning_rule, model.loss_coefficients()
+
+    def targets(target_scale):
+        return td_loss(batch, target_q, model.networks(), rule, {**coefficients, "target_scale": target_scale}).targets
+
+    # the targets are linear in the target networks' values (TD(lambda), the action gap): only that part is scaled
+    th.testing.assert_close(targets(factor) - targets(0.0), factor * (targets(1.0) - targets(0.0)))
+    assert not th.allclose(targets(factor), targets(1.0))
+    trained = GAXNetQMIX(
+        "RNNPolicy",
+        make_uav_vec_env(2, seed=0),
+        seed=0,
+        reward_transforms={"reward_scale": 1.0},
+        target_update_interval=1,
+        **TINY,
+    )
+    trained.learn(200)  # a target update after every rollout: each takes the factor of its time
+    (scale,) = trained.learning_rule.transforms[-1:]
+    assert scale.target_coef is not None
+    assert trained.loss_coefficients()["target_scale"] == pytest.approx(scale.loss_coef() / scale.target_coef)
 
 
 def test_reward_scale_makes_training_the_same_whatever_the_reward_unit(tmp_path):

@@ -93,6 +93,14 @@ class RewardTransform:
         """The transform's coefficient as the loss takes it (:meth:`apply`'s ``coef``; by default :attr:`coef`)."""
         return self.coef
 
+    def on_target_update(self) -> None:
+        """Called after each update of the target networks (the default does nothing)."""
+
+    def target_factor(self) -> float:
+        """What the target networks' values are multiplied by in the targets, to be in the units of the training reward
+        now (by default 1: a transform that changes no unit)."""
+        return 1.0
+
     def values(self, observations: dict[str, th.Tensor], per_agent: bool) -> th.Tensor:
         """The term of every observation row: ``(B, T+1, N)`` per agent, else ``(B, T+1, 1)``."""
         if not per_agent:
@@ -147,12 +155,22 @@ class RewardScale(RewardTransform):
     The loss reads ``c / sigma`` as the coefficient (:meth:`loss_coef`), so that the replicas of a population each
     scale by their own statistics; they are saved with the model (its ``reward_transforms``).
 
+    As sigma moves, the values the target networks learnt are in the units of an older sigma: the targets multiply
+    them by ``(c / sigma_now) / (c / sigma_copy)`` (:meth:`target_factor`), sigma_copy being sigma at the last
+    target update (1 before it), so that a target adds rewards and values of one unit (a soft update, ``tau`` < 1,
+    makes this approximate). Without it a falling factor leaves the bootstrap too large: on the UAV task, whose
+    per-step reward spread grows twenty-fold as the policy learns, GAXNet with the scale and epsilon over a fifth of
+    the run ended at 19.6 without this and 26.4 with it (27.3 without the scale; one tuning seed,
+    ``docs/results/diagnosis/``).
+
     :param coef: the standard deviation the training reward is scaled to (0: off)
     """
 
     name = "reward_scale"
     declared = ""
     fields = ()
+    #: The loss coefficient at the last target update (None before it; also for a model saved before it was kept).
+    target_coef: float | None = None
 
     def __init__(self, coef: float, term: Term | None = None, *, where_declared: bool = False) -> None:
         if term is not None:
@@ -173,6 +191,12 @@ class RewardScale(RewardTransform):
 
     def loss_coef(self) -> float:
         return self.coef / self.sigma
+
+    def on_target_update(self) -> None:
+        self.target_coef = self.loss_coef()
+
+    def target_factor(self) -> float:
+        return 1.0 if self.target_coef is None else self.loss_coef() / self.target_coef
 
     def apply(self, rewards, batch, coef, gamma, per_agent):
         return rewards * coef

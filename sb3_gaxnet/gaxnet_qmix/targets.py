@@ -158,7 +158,9 @@ def td_loss(
     """The loss of a batch of episodes: the masked mean squared TD error of the mixed value (plus beta times the
     per-agent one), given the target network's Q-values of the batch, ``(B, T+1, N, A)``.
 
-    :param coefficients: gamma, td_lambda, advantage_coef and each transform's coefficient under its name
+    :param coefficients: gamma, td_lambda, advantage_coef, each transform's coefficient under its name, and optionally
+        ``target_scale`` (default 1), the factor of the target networks' values (a reward scale that has moved since
+        the last target update)
     """
     c = coefficients
     obs, actions = batch.observations, batch.actions
@@ -169,16 +171,19 @@ def td_loss(
         next_q = next_q_values(
             q.detach()[:, 1:], target_q[:, 1:], None if available is None else available[:, 1:], rule.double_q
         )
-        next_value = networks.target_mixer(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
+        scale = c.get("target_scale", 1.0)  # the target networks' values in the units of the training reward now
+        next_value = scale * networks.target_mixer(next_q, obs["state"][:, 1:])  # (B, T, 1) or (B, T, N)
         rewards = training_rewards(batch, rule.transforms, c)
         targets = td_lambda_targets(rewards, batch.terminated, batch.mask, next_value, c["gamma"], c["td_lambda"])
         if active(c["advantage_coef"]):
             step_available = None if available is None else available[:, :-1]
             gap = action_gap(target_q[:, :-1], actions, obs["state"][:, :-1], step_available, networks.target_mixer)
-            targets = targets - c["advantage_coef"] * gap
+            targets = targets - c["advantage_coef"] * scale * gap
         if rule.agent_td_coef > 0.0:
             agent_rewards = training_rewards(batch, rule.transforms, c, per_agent=True)
-            agent_targets = td_lambda_targets(agent_rewards, batch.terminated, batch.mask, next_q, c["gamma"], c["td_lambda"])
+            agent_targets = td_lambda_targets(
+                agent_rewards, batch.terminated, batch.mask, scale * next_q, c["gamma"], c["td_lambda"]
+            )
     q_tot = networks.mixer(q_taken, obs["state"][:, :-1])
     loss, td_error = masked_td_error(batch, q_tot, targets, rule.huber_delta)
     if rule.agent_td_coef > 0.0:

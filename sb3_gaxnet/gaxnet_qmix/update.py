@@ -65,11 +65,13 @@ class UpdateProtocol:
         return Networks(self.q_net.unroll, self.mixer_net, self.mixer_net_target)
 
     def loss_coefficients(self) -> dict[str, float]:
-        """The coefficients of the loss: gamma, td_lambda, advantage_coef and each reward transform's (under its
-        name, as the loss takes it: :meth:`~sb3_gaxnet.common.reward_transforms.RewardTransform.loss_coef`). Only these
-        may differ between the replicas of a :class:`sb3_gaxnet.Population`."""
+        """The coefficients of the loss: gamma, td_lambda, advantage_coef, each reward transform's (under its name, as
+        the loss takes it: :meth:`~sb3_gaxnet.common.reward_transforms.RewardTransform.loss_coef`) and ``target_scale``,
+        the product of the transforms' :meth:`~sb3_gaxnet.common.reward_transforms.RewardTransform.target_factor`. Only
+        these may differ between the replicas of a :class:`sb3_gaxnet.Population`."""
         transforms = {transform.name: transform.loss_coef() for transform in self.learning_rule.transforms}
-        return {**{name: getattr(self, name) for name in RULE_COEFFICIENTS}, **transforms}
+        target_scale = float(np.prod([transform.target_factor() for transform in self.learning_rule.transforms]))
+        return {**{name: getattr(self, name) for name in RULE_COEFFICIENTS}, **transforms, "target_scale": target_scale}
 
     def lockstep_settings(self) -> dict[str, Any]:
         """What shapes the batched update besides the loss coefficients: the networks, the batches and the
@@ -125,3 +127,5 @@ class UpdateProtocol:
             polyak_update(self.q_net.parameters(), self.q_net_target.parameters(), self.tau)
             polyak_update(self.mixer_net.parameters(), self.mixer_net_target.parameters(), self.tau)
             self._last_target_update = self._episode_num
+            for transform in self.learning_rule.transforms:
+                transform.on_target_update()
