@@ -17,8 +17,8 @@ agents are relative to it and their levels (:func:`foraging_pair_features`).
 **A food slot without a food.** LBF observes a food slot with no food in it (a food collected, or one out of
 sight) as ``(-1, -1, 0)``: a position off the grid, past its top-left corner. A policy that has learnt to walk
 toward the foods' positions then walks into the top wall after the first food: QMIX trained 850 000 steps on
-the coop task collected one food of two in 36 of 40 greedy episodes and both in none, and the *same* network,
-shown the remaining food in the empty slot, collected both in 18 of 40 (mean return 0.475 against 0.70;
+the coop task collected both foods in none of 100 greedy episodes, and the *same* network, shown the remaining food
+in the empty slot, in 42 (mean return 0.425 against 0.635; ``docs/results/probes/lbf_empty_slot.py``,
 ``docs/results/diagnosis/README.md``, "LBF's empty food slot"). So the adapter's default
 (``empty_food="repeat"``) fills an empty slot with the first food in view: the slots always hold foods, and
 nothing is lost (two foods never share a cell, so a repeat is told apart from a second food).
