@@ -40,7 +40,8 @@ def test_the_step_limit_is_a_truncation_and_collecting_everything_a_termination(
 
 
 def _first_food_collected(env: ForagingParallelEnv):
-    """Steps ``env`` until one food of two is collected: the observations then, and the remaining food's (y, x, level)."""
+    """Resets ``env``, removes one food of two as if collected and steps once: the observations then, and the remaining
+    food's (y, x, level)."""
     env.reset(seed=0)
     lbf = env.env
     (y, x), (y2, x2) = zip(*np.nonzero(lbf.field))
