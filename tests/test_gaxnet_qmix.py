@@ -40,10 +40,15 @@ def test_the_defaults_are_the_recommended_rule_on_any_number_of_envs():
         assert (model.learning_rate(1.0), model.learning_rate(0.5), model.learning_rate(0.0)) == (2e-3, 1e-3, 0.0)
         assert isinstance(model.replay_buffer, PrioritizedEpisodeReplayBuffer) and model.replay_buffer.alpha == 0.6
         assert (model.td_lambda, model.target_update_interval, model.agent_td_coef) == (0.5, 100, 1.0)
-        assert (model.exploration_schedule(1.0), model.exploration_schedule(0.95)) == (1.0, 0.05)
+        epsilons = [model.exploration_schedule(remaining) for remaining in (1.0, 0.975, 0.95, 0.5)]
+        assert epsilons == pytest.approx([1.0, 0.525, 0.05, 0.05])  # 1 to 0.05 over the first 5 % of the run
         assert model.policy.q_net.dueling and model.policy.share_parameters and model.policy.q_net.agent_id
-        (shaping,) = model.learning_rule.transforms  # the potential the UAV task declares, at 1
-        assert shaping.name == "potential_shaping" and shaping.coef == 1.0 and shaping.term is not None
+        shaping, cost, scale = model.learning_rule.transforms  # what the UAV task declares, at 1; the scale at 0.2
+        assert [(t.name, t.coef, t.term is not None) for t in (shaping, cost)] == [
+            ("potential_shaping", 1.0, True),
+            ("training_cost", 1.0, True),
+        ]
+        assert (scale.name, scale.coef) == ("reward_scale", 0.2)
     # two updates per episode collected: a rollout is one episode of each env
     assert (one.gradient_steps, eight.gradient_steps) == (2, 16)
     assert GAXNetQMIX("UAVURLLC-v0", train_freq=(40, "step")).gradient_steps == 4  # 40 steps = 2 episodes of 20

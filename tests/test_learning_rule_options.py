@@ -114,19 +114,31 @@ def test_a_transform_uses_the_term_its_env_declares_or_needs_one(tmp_path):
 
 
 def test_the_default_transforms_are_on_where_the_env_declares_their_term(tmp_path):
-    (declared,) = make_reward_transforms("declared")
-    assert isinstance(declared, PotentialShaping) and declared.coef == 1.0 and declared.where_declared
-    (shaping,) = GAXNetQMIX("RNNPolicy", make_uav_vec_env(1, seed=0)).learning_rule.transforms  # the default
-    assert shaping.coef == 1.0 and isinstance(shaping.term, DistancePotential)
-    plain = GAXNetQMIX("RNNPolicy", VecEnvWithout(make_uav_vec_env(1, seed=0), ("shaping_potential",)), batch_size=2)
-    (off,) = plain.learning_rule.transforms  # no potential declared: off, not refused
-    assert (off.coef, off.term, plain.loss_coefficients()["potential_shaping"]) == (0.0, None, 0.0)
+    declared = make_reward_transforms("declared")
+    assert [(type(t), t.coef, t.where_declared) for t in declared] == [
+        (PotentialShaping, 1.0, True),
+        (TrainingCost, 1.0, True),
+        (RewardScale, 0.2, True),
+    ]
+    shaping, cost, scale = GAXNetQMIX("RNNPolicy", make_uav_vec_env(1, seed=0)).learning_rule.transforms  # the default
+    assert isinstance(shaping.term, DistancePotential) and isinstance(cost.term, CollisionCost) and scale.coef == 0.2
+    hidden = ("shaping_potential", "training_cost")
+    plain = GAXNetQMIX("RNNPolicy", VecEnvWithout(make_uav_vec_env(1, seed=0), hidden), batch_size=2)
+    off_shaping, off_cost, scale = plain.learning_rule.transforms  # no term declared: off, not refused; the scale stays
+    assert [(t.coef, t.term) for t in (off_shaping, off_cost)] == [(0.0, None), (0.0, None)]
+    coefficients = plain.loss_coefficients()
+    assert (coefficients["potential_shaping"], coefficients["training_cost"]) == (0.0, 0.0)
     plain.learn(60)
     batch = plain.replay_buffer.sample(2)
-    th.testing.assert_close(training_rewards(batch, plain.learning_rule.transforms, plain.loss_coefficients()), batch.rewards)
-    plain.save(tmp_path / "plain")  # what was asked for is saved, so an env that declares a potential turns it on
-    (again,) = GAXNetQMIX.load(tmp_path / "plain", env=make_uav_vec_env(1, seed=0)).learning_rule.transforms
-    assert again.coef == 1.0 and isinstance(again.term, DistancePotential)
+    coefficients = plain.loss_coefficients()
+    assert coefficients["reward_scale"] == pytest.approx(0.2 / scale.sigma) and scale.sigma != 1.0
+    th.testing.assert_close(
+        training_rewards(batch, plain.learning_rule.transforms, coefficients), batch.rewards * coefficients["reward_scale"]
+    )
+    plain.save(tmp_path / "plain")  # what was asked for is saved, so an env that declares the terms turns them on
+    again = GAXNetQMIX.load(tmp_path / "plain", env=make_uav_vec_env(1, seed=0)).learning_rule.transforms
+    assert (again[0].coef, again[1].coef) == (1.0, 1.0)
+    assert isinstance(again[0].term, DistancePotential) and isinstance(again[1].term, CollisionCost)
 
 
 class VecEnvWithout(VecEnvWrapper):

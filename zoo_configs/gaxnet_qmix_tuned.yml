@@ -38,39 +38,14 @@ UAVURLLC-v0:
     shaping_separation: 5.0
   policy_kwargs: dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=False, dueling=True)
 
-# MPESimpleSpread-v4 and LBF: NOT TUNED for these tasks. The UAV task's learning rule above with the remaining time as
-# an input and without what only the UAV task declares (its shaping potential): the constructor defaults. Measured on
-# MPE's tuning seeds (docs/results/diagnosis/README.md, "The UAV task's rule on MPE and LBF"): no collapse, finals
-# -53.6 to -57.2 with per-agent weights; shared weights (the defaults since 0.2.0, here since then) lifted the
-# defaults' finals past -55 on every tuning seed tried ("Shared weights on MPE"). On LBF nothing reaches food yet.
-MPESimpleSpread-v4: &cooperative
+# MPESimpleSpread-v4 and LBF: NOT TUNED for these tasks: the constructor defaults (docs/algorithm.rst, "Defaults"),
+# one rule for every task, so these entries name only the budget and the policy. On LBF's tuning seed 0 QMIX ends at
+# 0.96 with it (docs/results/diagnosis/README.md, "The scale without the longer exploration"); the held-out seeds:
+# docs/results/defaults/.
+MPESimpleSpread-v4:
   n_timesteps: !!float 2e5
   policy: GAXNetPolicy
-  n_envs: 8
-  buffer_size: 5000
-  learning_starts: 0
-  train_freq: [1, "episode"]
-  max_grad_norm: 10
-  mixer: qmix
-  gradient_steps: 16
-  gamma: 0.99
-  td_lambda: 0.5
-  tau: 1.0
-  target_update_interval: 100
-  learning_rate: lin_0.0020857392134670644
-  batch_size: 64
-  exploration_initial_eps: 1.0
-  exploration_final_eps: 0.05
-  exploration_fraction: 0.05
-  agent_td_coef: 1.0
-  replay_buffer_class: PrioritizedEpisodeReplayBuffer
-  replay_buffer_kwargs:
-    alpha: 0.6
-    beta: 0.4
-  env_kwargs:
-    time_feature: true
-  policy_kwargs: dict(hidden_dim=64, attention_dim=32, sr_mode='vector', share_parameters=True, dueling=True)
 
 LBF-Foraging-8x8-2p-2f-coop-v3:
-  <<: *cooperative
   n_timesteps: !!float 1e6
+  policy: GAXNetPolicy

@@ -7,11 +7,11 @@ declares that term, so the same constructor call is right for every env: where t
 term and none is given, a transform with a coefficient > 0 is refused with a clear error, unless it was asked for
 only where declared (``where_declared=True``; then it is off there). ``"declared"``, the constructors' default,
 is each transform at its :attr:`~RewardTransform.declared_coef` where the env declares its term: potential
-shaping at 1 on the UAV task, no change of the reward on MPE and LBF.
+shaping at 1 and the collision cost at 1 on the UAV task, and on every env the reward scale at 0.2 (it needs no term).
 
 .. code-block:: python
 
-    GAXNetQMIX("UAVURLLC-v0")  # reward_transforms="declared": the potential shaping the UAV task declares
+    GAXNetQMIX("UAVURLLC-v0")  # reward_transforms="declared": the UAV task's shaping and cost, the scale at 0.2
     GAXNetQMIX("UAVURLLC-v0", reward_transforms={"potential_shaping": 1.0})  # by name, as a Zoo file does
     GAXNetQMIX("UAVURLLC-v0", reward_transforms=[PotentialShaping(1.0), TrainingCost(0.5, term=my_cost)])
     GAXNetQMIX("MPESimpleSpread-v4", reward_transforms={"reward_scale": 1.0})  # rewards of standard deviation 1
@@ -142,6 +142,7 @@ class TrainingCost(RewardTransform):
 
     name = "training_cost"
     declared = "training_cost"
+    declared_coef = 1.0
 
     def apply(self, rewards, batch, coef, gamma, per_agent):
         return rewards - coef * self.values(batch.observations, per_agent)[:, 1:]
@@ -169,6 +170,7 @@ class RewardScale(RewardTransform):
     name = "reward_scale"
     declared = ""
     fields = ()
+    declared_coef = 0.2
     #: The loss coefficient at the last target update (None before it; also for a model saved before it was kept).
     target_coef: float | None = None
 

@@ -95,8 +95,8 @@ class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
     :param reward_transforms: changes of the *training* reward (:mod:`sb3_gaxnet.common.reward_transforms`): a
         mapping of names to coefficients (``{"potential_shaping": 1.0, "training_cost": 0.5}``,
         ``{"reward_scale": 1.0}``) or a list of transforms, each with the term its env declares unless given one;
-        ``"declared"`` (default): shaping at 1 where the env declares a ``shaping_potential`` (the UAV task); None (the
-        paper's): none. Logs, evaluations and results always see the env's reward
+        ``"declared"`` (default): shaping and a training cost at 1 where the env declares them (the UAV task), the
+        reward scale at 0.2 on every env; None (the paper's): none. Logs, evaluations and results see the env's reward
     :param advantage_coef: alpha of advantage learning (Bellemare et al. 2016, "Increasing the Action Gap"): the
         targets are lowered by alpha (V'(s) - Q'(s, a)), the target mixer's value of the greedy joint action minus
         that of the action taken; 0 (default, the paper's) leaves the targets alone
