@@ -134,6 +134,7 @@ class Task:
     :param score_reference: the return that scores 1 in a multi-task tuning study's normalised score (random play
         scores 0; :meth:`score_range`): the name of one of its :attr:`references`, or a number (None: the task
         cannot join a multi-task study)
+    :param return_format: how its tables write a return (``str.format``, e.g. ``"{:.3f}"`` for returns between 0 and 1)
     """
 
     env_id: str
@@ -157,6 +158,7 @@ class Task:
     declares_shaping: bool = False
     report: str | None = None
     score_reference: str | float | None = None
+    return_format: str = "{:.1f}"
 
     def __post_init__(self) -> None:
         if self.unit not in ("episodes", "steps"):
@@ -379,6 +381,7 @@ def joint_env_task(
     env_options: Mapping[str, tuple[Any, ...]] | None = None,
     score_reference: str | float | None = None,
     ppo: bool = True,
+    return_format: str = "{:.1f}",
 ) -> Task:
     """A task of a registered Gymnasium id of a joint env (``Dict`` observation with ``own``,
     ``MultiDiscrete`` actions, a team reward: a PettingZoo env in :class:`~sb3_gaxnet.PettingZooJointEnv`).
@@ -399,6 +402,7 @@ def joint_env_task(
     :param env_options: the env options a tuning study searches, with their choices (none by default)
     :param score_reference: what scores 1 in a multi-task study (:attr:`Task.score_reference`)
     :param ppo: whether the PPO learners run on it (False: no PPO face)
+    :param return_format: how its tables write a return (:attr:`Task.return_format`)
     """
     return Task(
         env_id=env_id,
@@ -416,6 +420,7 @@ def joint_env_task(
         env_options=env_options or {},
         score_reference=score_reference,
         ppo=PPOFace(functools.partial(_joint_ppo_env, env_id), _own_observation_actor, JOINT_PPO_SMOKE) if ppo else None,
+        return_format=return_format,
     )
 
 
@@ -438,4 +443,8 @@ register_task(
 #: LBF's budget: 1 000 000 joint steps (20 000 episodes of 50), evaluated every 50 000.
 FORAGING_BUDGET = RunBudget(train=1_000_000, eval_every=50_000, eval_episodes=32, final_episodes=100)
 # a coop episode's returns sum to 1 when every food is collected
-register_task(joint_env_task(FORAGING_ID, budget=FORAGING_BUDGET, env_options=PETTINGZOO_OPTIONS, score_reference=1.0))
+register_task(
+    joint_env_task(
+        FORAGING_ID, budget=FORAGING_BUDGET, env_options=PETTINGZOO_OPTIONS, score_reference=1.0, return_format="{:.3f}"
+    )
+)

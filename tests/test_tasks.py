@@ -211,7 +211,9 @@ def test_foraging_runs_through_the_same_runner(tmp_path):
     spec = _smoke_spec("qmix", FORAGING_ID, tmp_path)
     assert dict(spec.overrides) == {"batch_size": 4, "buffer_size": 50, "n_envs": 2}
     run_one(spec)
-    assert "| QMIX | 1 |" in aggregate([spec], tmp_path / FORAGING_ID / "paper")
+    table = aggregate([spec], tmp_path / FORAGING_ID / "paper")
+    final = float(_csv_rows(tmp_path / FORAGING_ID / "paper" / "results.csv")["QMIX"]["return"])
+    assert f"| QMIX | 1 | {final:.3f} [{final:.3f}, {final:.3f}] |" in table  # returns in [0, 1]: three decimals
 
 
 # ------------------------------------------------------------------------------------------- a task of one's own

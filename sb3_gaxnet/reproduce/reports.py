@@ -36,14 +36,10 @@ from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec
 from sb3_gaxnet.reproduce.statistics import bootstrap_ci, time_to_target
 from sb3_gaxnet.tasks import Task
 
-#: Columns of ``results.md`` before the task's measures: (row key, header, format).
-TABLE_COLUMNS = [
-    ("learner", "learner", "{}"),
-    ("seeds", "seeds", "{}"),
-    ("return", "final return", "{:.1f}"),
-    ("best_eval", "best evaluation", "{:.1f}"),
-    ("last5_eval", "mean of last 5 evaluations", "{:.1f}"),
-]
+#: The first columns of ``results.md``: (row key, header, format).
+TABLE_COLUMNS = [("learner", "learner", "{}"), ("seeds", "seeds", "{}")]
+#: The return columns after them: (row key, header), written in the task's :attr:`~sb3_gaxnet.tasks.Task.return_format`.
+RETURN_COLUMNS = [("return", "final return"), ("best_eval", "best evaluation"), ("last5_eval", "mean of last 5 evaluations")]
 WALL_TIME_COLUMN = ("wall_time_s", "wall time [s]", "{:.0f}")
 #: How far from its final level a learning curve may be once it has settled, in return units.
 SETTLE_TOLERANCE = 0.5
@@ -233,8 +229,8 @@ def write_summary(groups: Sequence[tuple[str, str, PathLike]], path: PathLike) -
 
 
 def _columns(task: Task, target: float | None) -> list[tuple[str, str, str]]:
-    """The columns of a task's ``results.md``: returns, its measures, the time to ``target`` (unless None) and
-    to settle in its unit and in seconds, the wall time."""
+    """The columns of a task's ``results.md``: returns (in its :attr:`~sb3_gaxnet.tasks.Task.return_format`), its
+    measures, the time to ``target`` (unless None) and to settle in its unit and in seconds, the wall time."""
     axis, unit, _ = UNIT_AXES[task.unit]
     final = f"final ±{SETTLE_TOLERANCE:g}"
     times = [(f"{axis}_to_settle", f"{unit} to {final}", "{:.0f}"), ("seconds_to_settle", f"training s to {final}", "{:.0f}")]
@@ -245,8 +241,9 @@ def _columns(task: Task, target: float | None) -> list[tuple[str, str, str]]:
             ("reached", f"seeds reaching {target:g}", "{}"),
             *times,
         ]
+    returns = [(key, header, task.return_format) for key, header in RETURN_COLUMNS]
     measures = [(metric.key, metric.header, metric.fmt) for metric in task.metrics if metric.header is not None]
-    return [*TABLE_COLUMNS, *measures, *times, WALL_TIME_COLUMN]
+    return [*TABLE_COLUMNS, *returns, *measures, *times, WALL_TIME_COLUMN]
 
 
 def _times_to_target(evaluations: list[dict[str, np.ndarray | None]], target: float | None) -> dict[str, Any]:
