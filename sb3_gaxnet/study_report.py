@@ -61,8 +61,9 @@ def write_report(args: argparse.Namespace) -> Path:
         + " |",
         "|" + " --- |" * (4 + len(names)),
     ]
+    return_format = get_task(args.env[0]).return_format
     for trial in ranked[:10]:
-        seeds = ", ".join(f"{value:.1f}" for value in trial.user_attrs.get("seed_returns", []))
+        seeds = ", ".join(return_format.format(value) for value in trial.user_attrs.get("seed_returns", []))
         if multi_task:
             seeds = ", ".join(f"{env_id} {value:.2f}" for env_id, value in trial.user_attrs.get("task_scores", {}).items())
         times = ", ".join("-" if t is None else f"{t:.0f}" for t in trial.user_attrs.get("seed_seconds_to_target", []))

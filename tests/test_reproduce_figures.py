@@ -114,9 +114,11 @@ def test_plot_learning_curves(tmp_path):
     assert band_y.min() < mean.min() and band_y.max() > mean.max()
 
     # one seed only: no band, title says nothing about bands
-    fig = plot_learning_curves({"QMIX": (x, curves["QMIX"][1][0])}, {}, tmp_path / "one.png")
+    one = {"QMIX": (x, curves["QMIX"][1][0])}
+    fig = plot_learning_curves(one, {"random": 0.0125}, tmp_path / "one.png", value_format="{:.3f}")
     assert not [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]
     assert "band" not in fig.axes[0].get_title()
+    assert fig.axes[0].get_legend().get_texts()[1].get_text() == "random (0.013)"  # the task's return format
 
 
 def test_plot_learning_curves_rejects_bad_shapes(tmp_path):

@@ -261,6 +261,15 @@ def test_the_tuner_on_a_task_other_than_the_uav_task(tmp_path):
     )
 
 
+def test_the_report_writes_seed_returns_in_the_tasks_format(tmp_path, untrained):
+    """LBF's returns lie between 0 and 1: its top-10 table writes them with three decimals (Task.return_format)."""
+    env = ["--env", "LBF-Foraging-8x8-2p-2f-coop-v3", "--steps", "100", "--eval-every", "50"]
+    tune.main([*_quick(tmp_path, "--trials", "1", "--no-enqueue"), *env])
+    tune.main(["--learner", "qmix", "--report", "--out", str(tmp_path), *env])
+    rows = (tmp_path / "qmix_LBF-Foraging-8x8-2p-2f-coop-v3" / "top10.md").read_text().splitlines()
+    assert rows[-1].startswith("| 0 | 0.00 | 0.000 | - |")
+
+
 def test_the_cost_space_keeps_the_recommended_rule(tmp_path):
     """``--space cost``: the learner's recommended entry with only the work per unit of learning searched, in a study
     of two trials whose Zoo file is that entry again with the chosen cost."""

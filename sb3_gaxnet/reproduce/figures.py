@@ -67,6 +67,7 @@ def plot_learning_curves(
     path: PathLike,
     xlabel: str = "training iteration (episodes)",
     ylabel: str = "team return",
+    value_format: str = "{:.1f}",
 ) -> Figure:
     """Learning curves: per learner, the mean over seeds of the greedy-evaluation return at each
     evaluation point, with a 95% percentile-bootstrap band of the mean (where two or more seeds have
@@ -78,6 +79,7 @@ def plot_learning_curves(
     :param path: PNG file to write
     :param xlabel: x-axis label
     :param ylabel: y-axis label
+    :param value_format: how the legend writes a reference's return (``str.format``, e.g. ``"{:.3f}"``)
     :return: the figure
     """
     if not curves:
@@ -113,7 +115,7 @@ def plot_learning_curves(
             ax.fill_between(x, band[:, 0], band[:, 1], where=enough, color=colour, alpha=0.2, lw=0)
     for i, (name, value) in enumerate(references.items()):
         colour = _REFERENCE_COLOURS[i % len(_REFERENCE_COLOURS)]
-        ax.axhline(float(value), ls="--", lw=1.5, color=colour, label=f"{name} ({float(value):.1f})")
+        ax.axhline(float(value), ls="--", lw=1.5, color=colour, label=f"{name} ({value_format.format(float(value))})")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     bands = " (band: 95% bootstrap CI of the mean over seeds)" if any(y.shape[0] > 1 for _, y in checked.values()) else ""

@@ -191,7 +191,9 @@ def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None)
     write_csv(rows, root / "results.csv")
     write_csv(seeds, root / "seeds.csv")
     if curves:
-        figures.plot_learning_curves(curves, references, root / "figures" / "learning_curves.png", xlabel=xlabel)
+        figures.plot_learning_curves(
+            curves, references, root / "figures" / "learning_curves.png", xlabel=xlabel, value_format=task.return_format
+        )
     if task.report is not None:
         module, _, function = task.report.partition(":")
         extra = getattr(importlib.import_module(module), function)(root, rows, curves, finals, references)
