@@ -63,9 +63,10 @@ def write_report(args: argparse.Namespace) -> Path:
     ]
     return_format = get_task(args.env[0]).return_format
     for trial in ranked[:10]:
-        seeds = ", ".join(return_format.format(value) for value in trial.user_attrs.get("seed_returns", []))
         if multi_task:
             seeds = ", ".join(f"{env_id} {value:.2f}" for env_id, value in trial.user_attrs.get("task_scores", {}).items())
+        else:
+            seeds = ", ".join(return_format.format(value) for value in trial.user_attrs.get("seed_returns", []))
         times = ", ".join("-" if t is None else f"{t:.0f}" for t in trial.user_attrs.get("seed_seconds_to_target", []))
         cells = [str(trial.params.get(name, "")) for name in names]
         values = ", ".join(f"{value:.2f}" for value in trial.values)
