@@ -135,6 +135,8 @@ class Task:
         scores 0; :meth:`score_range`): the name of one of its :attr:`references`, or a number (None: the task
         cannot join a multi-task study)
     :param return_format: how its tables write a return (``str.format``, e.g. ``"{:.3f}"`` for returns between 0 and 1)
+    :param settle_tolerance: how far from its final evaluation a learning curve may be once it has settled (the
+        time-to-settle columns), in return units: about three times the noise of an evaluation's mean return
     """
 
     env_id: str
@@ -159,6 +161,7 @@ class Task:
     report: str | None = None
     score_reference: str | float | None = None
     return_format: str = "{:.1f}"
+    settle_tolerance: float = 0.5
 
     def __post_init__(self) -> None:
         if self.unit not in ("episodes", "steps"):
@@ -371,18 +374,7 @@ JOINT_SMOKE = RunBudget(train=400, eval_every=200, eval_episodes=2, final_episod
 JOINT_PPO_SMOKE = (("n_steps", 16), ("batch_size", 32))
 
 
-def joint_env_task(
-    env_id: str,
-    references: Mapping[str, Reference] | None = None,
-    target: float | None = None,
-    zoo_fallback: str | None = None,
-    budget: RunBudget = JOINT_BUDGET,
-    smoke: RunBudget = JOINT_SMOKE,
-    env_options: Mapping[str, tuple[Any, ...]] | None = None,
-    score_reference: str | float | None = None,
-    ppo: bool = True,
-    return_format: str = "{:.1f}",
-) -> Task:
+def joint_env_task(env_id: str, references: Mapping[str, Reference] | None = None, ppo: bool = True, **fields: Any) -> Task:
     """A task of a registered Gymnasium id of a joint env (``Dict`` observation with ``own``,
     ``MultiDiscrete`` actions, a team reward: a PettingZoo env in :class:`~sb3_gaxnet.PettingZooJointEnv`).
 
@@ -395,14 +387,10 @@ def joint_env_task(
 
     :param env_id: the Gymnasium id (registered with ``gymnasium.register``)
     :param references: more reference policies, by name
-    :param target: the return threshold of the time-to-target columns
-    :param zoo_fallback: the Zoo entry to read when the Zoo files have none for ``env_id``
-    :param budget: the default budget of a run
-    :param smoke: the budget of ``--smoke``
-    :param env_options: the env options a tuning study searches, with their choices (none by default)
-    :param score_reference: what scores 1 in a multi-task study (:attr:`Task.score_reference`)
     :param ppo: whether the PPO learners run on it (False: no PPO face)
-    :param return_format: how its tables write a return (:attr:`Task.return_format`)
+    :param fields: any other field of :class:`Task` (``target``, ``zoo_fallback``, ``budget`` (default
+        :data:`JOINT_BUDGET`), ``smoke`` (default :data:`JOINT_SMOKE`), ``env_options``, ``score_reference``,
+        ``return_format``, ``settle_tolerance``, ...)
     """
     return Task(
         env_id=env_id,
@@ -412,15 +400,9 @@ def joint_env_task(
         result_type=EpisodeReturns,
         references={"random": Reference("random", functools.partial(_joint_random, env_id)), **(references or {})},
         unit="steps",
-        budget=budget,
-        smoke=smoke,
         smoke_overrides=(("batch_size", 4), ("buffer_size", 50), ("n_envs", 2)),
-        target=target,
-        zoo_fallback=zoo_fallback,
-        env_options=env_options or {},
-        score_reference=score_reference,
         ppo=PPOFace(functools.partial(_joint_ppo_env, env_id), _own_observation_actor, JOINT_PPO_SMOKE) if ppo else None,
-        return_format=return_format,
+        **{"budget": JOINT_BUDGET, "smoke": JOINT_SMOKE, **fields},
     )
 
 
@@ -438,6 +420,8 @@ register_task(
         },
         env_options=PETTINGZOO_OPTIONS,
         score_reference="fixed_assignment",
+        # the evaluations' noise about a run's final level: MPE 0.46 to 0.69, LBF 0.02, the UAV task 0.08 to 0.22
+        settle_tolerance=2.0,
     )
 )
 #: LBF's budget: 1 000 000 joint steps (20 000 episodes of 50), evaluated every 50 000.
@@ -445,6 +429,11 @@ FORAGING_BUDGET = RunBudget(train=1_000_000, eval_every=50_000, eval_episodes=32
 # a coop episode's returns sum to 1 when every food is collected
 register_task(
     joint_env_task(
-        FORAGING_ID, budget=FORAGING_BUDGET, env_options=PETTINGZOO_OPTIONS, score_reference=1.0, return_format="{:.3f}"
+        FORAGING_ID,
+        budget=FORAGING_BUDGET,
+        env_options=PETTINGZOO_OPTIONS,
+        score_reference=1.0,
+        return_format="{:.3f}",
+        settle_tolerance=0.05,
     )
 )

@@ -214,6 +214,7 @@ def test_foraging_runs_through_the_same_runner(tmp_path):
     table = aggregate([spec], tmp_path / FORAGING_ID / "paper")
     final = float(_csv_rows(tmp_path / FORAGING_ID / "paper" / "results.csv")["QMIX"]["return"])
     assert f"| QMIX | 1 | {final:.3f} [{final:.3f}, {final:.3f}] |" in table  # returns in [0, 1]: three decimals
+    assert "| env steps to final ±0.05 |" in table  # and settled within the task's own tolerance
 
 
 # ------------------------------------------------------------------------------------------- a task of one's own
@@ -229,7 +230,9 @@ def toy_task():
 
     gym.register(TOY_ID, entry_point=make_toy)
     smoke = RunBudget(train=100, eval_every=50, eval_episodes=2, final_episodes=2)
-    task = register_task(joint_env_task(TOY_ID, target=4.0, zoo_fallback=SIMPLE_SPREAD_ID, smoke=smoke, ppo=False))
+    task = register_task(
+        joint_env_task(TOY_ID, target=4.0, zoo_fallback=SIMPLE_SPREAD_ID, smoke=smoke, ppo=False, settle_tolerance=20.0)
+    )
     yield task
     TASKS.pop(TOY_ID)
     gym.registry.pop(TOY_ID)
@@ -245,6 +248,8 @@ def test_a_task_registered_by_a_user_runs_through_the_same_runner(tmp_path, toy_
     rows = _csv_rows(tmp_path / TOY_ID / "paper" / "results.csv")
     assert 5 < float(rows["random"]["return"]) < 15  # 5 steps of 3 agents, each at most 1 a step
     assert rows["QMIX"]["reached"] in ("0", "1", "2") and rows["random"]["reached"] == ""
+    # the returns are 0 to 15: within the task's settle_tolerance of 20 from the first evaluation on
+    assert "| env steps to final ±20 |" in table and float(rows["QMIX"]["timesteps_to_settle"]) == 0.0
 
     with np.load(specs[0].path / "evaluations.npz") as data:  # as runs recorded before the training seconds
         np.savez(specs[0].path / "evaluations.npz", iterations=data["iterations"], returns=data["returns"])

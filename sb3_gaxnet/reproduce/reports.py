@@ -9,7 +9,8 @@
 
 **Time to target.** From each run's greedy evaluations during training (``evaluations.npz``), the
 training it took until the mean evaluation return first reached the threshold (``--target``, default the
-task's :attr:`~sb3_gaxnet.tasks.Task.target`) and until it stayed within 0.5 of its final level
+task's :attr:`~sb3_gaxnet.tasks.Task.target`) and until it stayed within the task's
+:attr:`~sb3_gaxnet.tasks.Task.settle_tolerance` of its final level
 (:func:`~sb3_gaxnet.reproduce.statistics.time_to_target`), as training episodes (``episodes_to_*``),
 joint env steps (``timesteps_to_*``) and training seconds without the evaluations (``seconds_to_*``);
 ``reached`` counts the seeds that reached the threshold, and the IQM and its interval are over those.
@@ -41,8 +42,6 @@ TABLE_COLUMNS = [("learner", "learner", "{}"), ("seeds", "seeds", "{}")]
 #: The return columns after them: (row key, header), written in the task's :attr:`~sb3_gaxnet.tasks.Task.return_format`.
 RETURN_COLUMNS = [("return", "final return"), ("best_eval", "best evaluation"), ("last5_eval", "mean of last 5 evaluations")]
 WALL_TIME_COLUMN = ("wall_time_s", "wall time [s]", "{:.0f}")
-#: How far from its final level a learning curve may be once it has settled, in return units.
-SETTLE_TOLERANCE = 0.5
 #: The training axes of ``evaluations.npz``: name in the tables -> array.
 AXES = {"episodes": "iterations", "timesteps": "timesteps", "seconds": "seconds"}
 #: A task's unit -> its axis of :data:`AXES`, the axis's name in the headers, the x label of the learning curves.
@@ -167,7 +166,7 @@ def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None)
         means = [np.full(1, np.nan) if curve is None else curve["returns"] for curve in evaluations]
         row["best_eval"] = bootstrap_ci([curve.max() for curve in means])
         row["last5_eval"] = bootstrap_ci([curve[-5:].mean() for curve in means])
-        row.update(_times_to_target([curve for curve in evaluations if curve is not None], target))
+        row.update(_times_to_target([curve for curve in evaluations if curve is not None], target, task.settle_tolerance))
         rows.append(row)
         seed_metrics = task.seed_metrics.items()
         seeds.extend(
@@ -234,7 +233,7 @@ def _columns(task: Task, target: float | None) -> list[tuple[str, str, str]]:
     """The columns of a task's ``results.md``: returns (in its :attr:`~sb3_gaxnet.tasks.Task.return_format`), its
     measures, the time to ``target`` (unless None) and to settle in its unit and in seconds, the wall time."""
     axis, unit, _ = UNIT_AXES[task.unit]
-    final = f"final ±{SETTLE_TOLERANCE:g}"
+    final = f"final ±{task.settle_tolerance:g}"
     times = [(f"{axis}_to_settle", f"{unit} to {final}", "{:.0f}"), ("seconds_to_settle", f"training s to {final}", "{:.0f}")]
     if target is not None:
         times = [
@@ -248,14 +247,15 @@ def _columns(task: Task, target: float | None) -> list[tuple[str, str, str]]:
     return [*TABLE_COLUMNS, *returns, *measures, *times, WALL_TIME_COLUMN]
 
 
-def _times_to_target(evaluations: list[dict[str, np.ndarray | None]], target: float | None) -> dict[str, Any]:
+def _times_to_target(
+    evaluations: list[dict[str, np.ndarray | None]], target: float | None, tolerance: float
+) -> dict[str, Any]:
     """The time-to-target entries of a learner's row from its runs' evaluations: for each axis of :data:`AXES`,
     the IQM [95 % CI] over the seeds with a value (an empty interval where none has one) of the time to
-    ``target`` (unless None) and to settle, and ``reached``, how many seeds reached ``target`` (None without
-    evaluations)."""
+    ``target`` (unless None) and to settle within ``tolerance``, and ``reached``, how many seeds reached ``target``
+    (None without evaluations)."""
     times = [
-        time_to_target(curve["returns"], {axis: curve[axis] for axis in AXES}, target, SETTLE_TOLERANCE)
-        for curve in evaluations
+        time_to_target(curve["returns"], {axis: curve[axis] for axis in AXES}, target, tolerance) for curve in evaluations
     ]
     row: dict[str, Any] = {}
     if target is not None:
