@@ -9,6 +9,8 @@
 # seeds 1000..1007; 8.2 sampling actions), against 1.9 for the same seed's untrained policy sampling actions
 # (6.6 taking its most likely ones), about 2 for the uniform random policy and 27 for the greedy chase.
 # So it learns, but stays far below the scripted chase: tune before drawing conclusions from PS-PPO.
+# What holds it back is the paper's observation, not these values: with env_kwargs time_feature: true the same
+# file ended at 25.4 on seed 0 (docs/results/probes/README.md, "PS-PPO's paper column and the time input").
 UAVURLLC-v0:
   # Budget of the paper: 5 000 episodes x 20 slots = 100 000 joint env steps. Each of the N = 4 agents is
   # one SB3 env entry, so SB3's num_timesteps counts agent-steps: 4 x 100 000 = 400 000.
