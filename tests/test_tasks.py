@@ -18,7 +18,7 @@ from sb3_gaxnet import PettingZooJointEnv
 from sb3_gaxnet.lbf import FORAGING_ID
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
 from sb3_gaxnet.reproduce import cli
-from sb3_gaxnet.reproduce.reports import aggregate
+from sb3_gaxnet.reproduce.reports import aggregate, write_summary
 from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, TrainingClock, run_one
 from sb3_gaxnet.reproduce.statistics import first_reach, settling_index, time_to_target
 from sb3_gaxnet.tasks import TASKS, RunBudget, get_task, joint_env_task, register_task
@@ -204,6 +204,17 @@ def test_constructor_defaults_run_through_the_runner_and_one_summary_covers_the_
     best, final = float(qmix["best"]), float(qmix["final"])
     assert float(qmix["drop_from_best"]) == pytest.approx((best - final) / abs(best))
     assert rows[1]["best"] == rows[1]["drop_from_best"] == ""  # a reference has no evaluations during training
+
+
+def test_the_summary_of_a_learner_that_never_scored(tmp_path):
+    """On a sparse task a learner's every evaluation can be 0 (LBF's QMIX before the reward scale): its row has no
+    drop from a best of 0, and the other rows are written as ever."""
+    (tmp_path / "results.csv").write_text(
+        "learner,seeds,return,return_low,return_high,best_eval\nQMIX,5,0.0,0.0,0.0,0.0\nVDN,5,0.9,0.8,1.0,1.0\n"
+    )
+    rows = list(csv.DictReader(write_summary([(FORAGING_ID, "defaults", tmp_path)], tmp_path / "summary.csv").open()))
+    assert rows[0]["learner"] == "QMIX" and rows[0]["best"] == "0.0" and rows[0]["drop_from_best"] == ""
+    assert float(rows[1]["drop_from_best"]) == pytest.approx(0.1)
 
 
 def test_foraging_runs_through_the_same_runner(tmp_path):

@@ -205,7 +205,8 @@ def write_summary(groups: Sequence[tuple[str, str, PathLike]], path: PathLike) -
     from the ``results.csv`` that :func:`aggregate` wrote under ``root``. Columns: ``task, learner, seeds, final,
     final_low, final_high`` (the final return, IQM over seeds and its 95 % interval), ``best`` (the IQM of each
     seed's best evaluation during training), ``drop_from_best`` (``(best - final) / |best|``: how far the run fell
-    from its best; empty without evaluations, as for the references) and ``hparams``.
+    from its best; empty without evaluations, as for the references, and where the best is 0: a run that never
+    scored, as on a sparse task, has no best to fall from) and ``hparams``.
 
     :return: the path written
     """
@@ -222,7 +223,7 @@ def write_summary(groups: Sequence[tuple[str, str, PathLike]], path: PathLike) -
                         "seeds": row["seeds"],
                         "final": (final, float(row["return_low"]), float(row["return_high"])),
                         "best": best,
-                        "drop_from_best": None if best is None else (best - final) / abs(best),
+                        "drop_from_best": None if not best else (best - final) / abs(best),
                         "hparams": hparams,
                     }
                 )
