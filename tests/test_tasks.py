@@ -147,7 +147,7 @@ def test_the_uav_task_and_mpe_run_through_one_runner(tmp_path):
     table = aggregate(spread, tmp_path / SIMPLE_SPREAD_ID / "paper")
     assert "| QMIX | 1 |" in table and "| agent i to landmark i | 1 |" in table
     assert "collisions" not in table and "reaching" not in table  # returns only, and MPE has no threshold
-    assert "| env steps to final ±0.5 |" in table
+    assert "| env steps to final ±2 |" in table  # MPE's settle tolerance
     assert not (tmp_path / SIMPLE_SPREAD_ID / "paper" / "figures" / "trajectories.png").exists()
 
 
