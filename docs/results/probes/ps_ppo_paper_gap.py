@@ -6,14 +6,15 @@ ways, each file with and without the time input, through the benchmark's runner,
 greedy return (100 episodes) and collisions.
 
 Run from the repository root: ``python docs/results/probes/ps_ppo_paper_gap.py [--seeds 0] [--episodes 5000]
-[--workers 2] [--out benchmark_runs_probes/ps_ppo_gap]``. Finished runs are kept and not rerun.
+[--workers 2] [--out benchmark_runs_probes/ps_ppo_gap]``. Finished runs are kept and not rerun (the benchmark's
+own check: a finished run of other settings at the same path is refused).
 """
 
 import argparse
 import json
-from concurrent.futures import ProcessPoolExecutor
 
-from sb3_gaxnet.reproduce.runs import RunSpec, run_one
+from sb3_gaxnet.reproduce.cli import run_all, todo_of
+from sb3_gaxnet.reproduce.runs import RunSpec
 
 #: name -> (Zoo files, env options replacing the file's)
 VARIANTS = {
@@ -31,11 +32,6 @@ def spec_of(name: str, seed: int, args: argparse.Namespace) -> RunSpec:
     return RunSpec("ps_ppo", "UAVURLLC-v0", seed, args.episodes, 100, 20, 100, out, hparams, overrides)
 
 
-def result(spec: RunSpec) -> dict:
-    summary = spec.path / "summary.json"
-    return json.loads(summary.read_text()) if summary.exists() else run_one(spec)
-
-
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -44,8 +40,9 @@ if __name__ == "__main__":
     parser.add_argument("--out", default="benchmark_runs_probes/ps_ppo_gap")
     args = parser.parse_args()
     runs = [(name, seed) for name in VARIANTS for seed in args.seeds]
-    with ProcessPoolExecutor(args.workers) as pool:
-        summaries = list(pool.map(result, [spec_of(name, seed, args) for name, seed in runs]))
+    specs = [spec_of(name, seed, args) for name, seed in runs]
+    run_all(todo_of(specs, force=False), args.workers)
     print("| variant | seed | final return | collisions / episode |\n| --- | --- | --- | --- |")
-    for (name, seed), summary in zip(runs, summaries):
+    for (name, seed), spec in zip(runs, specs):
+        summary = json.loads((spec.path / "summary.json").read_text())
         print(f"| {name} | {seed} | {summary['return_mean']:.2f} | {summary['collisions_per_episode']:.2f} |")
