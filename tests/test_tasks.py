@@ -284,8 +284,8 @@ X = {"episodes": np.array([0, 100, 200, 300, 400]), "timesteps": np.array([0, 20
 
 def test_a_curve_that_reaches_the_target_and_stays():
     curve = [-3.0, 12.0, 25.0, 26.4, 26.1]
-    assert first_reach(curve, 26.0) == 3 and settling_index(curve) == 3
-    times = time_to_target(curve, X, 26.0)
+    assert first_reach(curve, 26.0) == 3 and settling_index(curve, 0.5) == 3
+    times = time_to_target(curve, X, 26.0, 0.5)
     assert times["episodes_to_target"] == 300 and times["timesteps_to_target"] == 6000
     assert times["episodes_to_settle"] == 300 and math.isnan(times["seconds_to_target"])  # no seconds recorded
 
@@ -293,19 +293,20 @@ def test_a_curve_that_reaches_the_target_and_stays():
 def test_a_curve_that_never_reaches_the_target():
     curve = [-3.0, 12.0, 25.0, 25.9, 25.8]
     assert first_reach(curve, 26.0) is None
-    times = time_to_target(curve, X, 26.0)
+    times = time_to_target(curve, X, 26.0, 0.5)
     assert math.isnan(times["episodes_to_target"]) and math.isnan(times["timesteps_to_target"])
     assert times["episodes_to_settle"] == 300  # it settles all the same
-    assert all(math.isnan(value) for key, value in time_to_target(curve, X, None).items() if key.endswith("_target"))
+    assert all(math.isnan(value) for key, value in time_to_target(curve, X, None, 0.5).items() if key.endswith("_target"))
 
 
 def test_a_curve_that_reaches_the_target_then_loses_it():
     curve = [0.0, 27.0, 10.0, 8.0, 8.3]
     assert first_reach(curve, 26.0) == 1  # time to target counts the first time
-    assert settling_index(curve) == 3  # and settling the last time it left its final level's band
-    times = time_to_target(curve, X, 26.0)
+    assert settling_index(curve, 0.5) == 3  # and settling the last time it left its final level's band
+    times = time_to_target(curve, X, 26.0, 0.5)
     assert times["episodes_to_target"] == 100 and times["timesteps_to_settle"] == 6000
-    assert settling_index([5.0]) == 0 and settling_index([]) is None and settling_index([1.0, 2.0], tolerance=1.0) == 0
+    assert settling_index([5.0], 0.5) == 0 and settling_index([], 0.5) is None
+    assert settling_index([1.0, 2.0], tolerance=1.0) == 0 and settling_index([1.0, 2.0], tolerance=0.5) == 1
 
 
 def test_the_training_clock_leaves_out_evaluations():

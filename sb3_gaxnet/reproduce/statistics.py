@@ -94,12 +94,13 @@ def first_reach(curve: Sequence[float] | np.ndarray, threshold: float) -> int | 
     return int(hits[0]) if hits.size else None
 
 
-def settling_index(curve: Sequence[float] | np.ndarray, tolerance: float = 0.5) -> int | None:
+def settling_index(curve: Sequence[float] | np.ndarray, tolerance: float) -> int | None:
     """The index of the first evaluation from which a learning curve stays within ``tolerance`` of its
     final level (its last evaluation).
 
     :param curve: one run's mean greedy-evaluation return at each evaluation point, in order
-    :param tolerance: how far from the final level the curve may be, in return units
+    :param tolerance: how far from the final level the curve may be, in return units (the benchmark uses its
+        task's :attr:`~sb3_gaxnet.tasks.Task.settle_tolerance`)
     :return: the index (the last one if the curve only settles there), None for an empty curve
     """
     curve = np.asarray(curve, dtype=np.float64)
@@ -113,7 +114,7 @@ def time_to_target(
     curve: Sequence[float] | np.ndarray,
     axes: Mapping[str, Sequence[float] | np.ndarray | None],
     threshold: float | None,
-    tolerance: float = 0.5,
+    tolerance: float,
 ) -> dict[str, float]:
     """How much training a run took to reach ``threshold`` and to settle at its final level, in every unit
     of ``axes``.

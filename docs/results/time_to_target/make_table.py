@@ -23,7 +23,7 @@ import numpy as np
 
 from sb3_gaxnet.reproduce.learners import LABELS
 from sb3_gaxnet.reproduce.reports import run_evaluations
-from sb3_gaxnet.reproduce.statistics import iqm, time_to_target
+from sb3_gaxnet.reproduce.statistics import first_reach, iqm
 
 COLUMNS = ["learner", "hparams", "seeds", "episodes_to_target", "seconds_to_target", "seconds_low", "seconds_high"]
 COLUMNS += ["reached", "final", "collisions"]
@@ -45,9 +45,9 @@ def learner_row(folder: Path, target: float) -> dict | None:
             continue
         summary = json.loads((run / "summary.json").read_text())
         curve = run_evaluations(run)
-        times = time_to_target(curve["returns"], {axis: curve[axis] for axis in ("episodes", "seconds")}, target)
-        episodes.append(np.nan_to_num(times["episodes_to_target"], nan=np.inf))  # never: inf
-        seconds.append(np.nan_to_num(times["seconds_to_target"], nan=np.inf))
+        reached = first_reach(curve["returns"], target)
+        episodes.append(np.inf if reached is None else float(curve["episodes"][reached]))  # never: inf
+        seconds.append(np.inf if reached is None or curve["seconds"] is None else float(curve["seconds"][reached]))
         finals.append(summary["return_mean"])
         collisions.append(summary.get("collisions_per_episode", np.nan))
     if not finals:
