@@ -346,3 +346,17 @@ def test_the_uav_tables_have_the_clairvoyant_planner_and_the_ceiling(tmp_path):
     assert ceiling >= rows["clairvoyant planner"] >= ceiling - 1.0 and ceiling >= rows["greedy chase"]
     assert rows["clairvoyant planner"] == pytest.approx(summaries[1]["return_mean"])
     assert "| ceiling (exact upper bound) | - |" in table
+
+
+def test_runs_kept_without_their_final_evaluation_still_give_the_tables(tmp_path):
+    """A run's record without ``final.npz`` (the small files a results folder keeps of a run) rebuilds the same
+    tables; only the figures of the final evaluation's episodes need the file, and they are left out."""
+    specs = [RunSpec(learner, "paper", 0, 20, 10, 4, 4, str(tmp_path)) for learner in ("greedy", "random")]
+    for spec in specs:
+        run_one(spec)
+    whole = aggregate(specs, tmp_path / "whole")
+    assert (tmp_path / "whole" / "figures" / "trajectories.png").exists()
+    for spec in specs:
+        (spec.path / "final.npz").unlink()
+    assert aggregate(specs, tmp_path / "kept") == whole
+    assert not (tmp_path / "kept" / "figures" / "trajectories.png").exists()

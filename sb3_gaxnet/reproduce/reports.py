@@ -179,7 +179,8 @@ def aggregate(specs: Sequence[RunSpec], root: Path, target: float | None = None)
         if loaded:
             k = min(len(curve["returns"]) for curve in loaded)
             curves[name] = (loaded[0][axis][:k], np.array([curve["returns"][:k] for curve in loaded]))
-        finals[name] = results[0]
+        if results[0] is not None:  # a run kept without its final.npz (a record) gives the tables, not these figures
+            finals[name] = results[0]
     if task.ceiling is not None and rows:  # (the bound of the final evaluation's episodes)
         episodes = max(spec.final_episodes for spec in specs)
         ceiling = task.ceiling(config, range(FINAL_SEED, FINAL_SEED + episodes))
