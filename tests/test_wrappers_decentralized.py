@@ -73,7 +73,9 @@ def test_learns_the_small_cooperative_env(policy):
     """Three agents must learn different actions: the best return is 5, two agents alike give 3.33.
 
     VDN solves it on every seed tried (0, 1, 2); QMIX and independent learners often settle on two
-    agents alike within this budget (a known weakness of monotonic mixing on such games). Per-agent weights: with
+    agents alike within this budget (a known weakness of monotonic mixing on such games). The budget is 5 000
+    steps: at 3 000 GAXNet's seed 0 passed on the earlier machines and ended at 3.33 on an AMD EPYC (2026-12-25;
+    5.0 at 4 000 there; seeds 0 to 2 at 4.67, 4.67 and 5.0 at 5 000), too close to the edge. Per-agent weights: with
     the default shared weights only the agent id tells the agents apart, and they need about 9 000 steps here
     (2.7 to 4.0 at 3 000 on seeds 0 to 2; 4.7 to 5.0 at 9 000 on seeds 0 and 1).
     """
@@ -91,7 +93,7 @@ def test_learns_the_small_cooperative_env(policy):
         exploration_fraction=0.5,
         policy_kwargs={"share_parameters": False},
     )
-    model.learn(3000)
+    model.learn(5000)
     obs, _ = env.reset()
     total, state, start = 0.0, None, np.ones(1, bool)
     for _ in range(5):
