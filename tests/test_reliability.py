@@ -20,7 +20,8 @@ from sb3_gaxnet import GAXNetQMIX
 from sb3_gaxnet.enjoy import _no_download, enjoy_argv
 from sb3_gaxnet.gaxnet_qmix.decentralized import decentralized_agents
 from sb3_gaxnet.reproduce import cli, runs
-from sb3_gaxnet.reproduce.runs import PeriodicEvaluation, RunSpec, check_done
+from sb3_gaxnet.reproduce.periodic import PeriodicEvaluation
+from sb3_gaxnet.reproduce.runs import RunSpec, check_done
 from sb3_gaxnet.zoo import load_hyperparams, parse_policy_kwargs, zoo_argv
 from uav_urllc import make_uav_vec_env
 

@@ -18,8 +18,9 @@ from sb3_gaxnet import PettingZooJointEnv
 from sb3_gaxnet.lbf import FORAGING_ID
 from sb3_gaxnet.mpe import SIMPLE_SPREAD_ID
 from sb3_gaxnet.reproduce import cli
+from sb3_gaxnet.reproduce.periodic import TrainingClock
 from sb3_gaxnet.reproduce.reports import aggregate, write_summary
-from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, TrainingClock, run_one
+from sb3_gaxnet.reproduce.runs import FINAL_SEED, RunSpec, run_one
 from sb3_gaxnet.reproduce.statistics import first_reach, settling_index, time_to_target
 from sb3_gaxnet.tasks import TASKS, RunBudget, get_task, joint_env_task, register_task
 

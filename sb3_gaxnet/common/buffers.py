@@ -131,6 +131,41 @@ class EpisodeReplayBuffer:
         writes = np.ones(len(state["lengths"]), np.int64)
         self.__dict__.update({"agent_rewards": None, "_agent_rewards": None, "writes": writes, **state})
 
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """The stored episodes and the write position, as arrays (only the slots in use), for a checkpoint that is data
+        (:mod:`sb3_gaxnet.common.checkpoints`); the episodes in progress are not part of it. :meth:`load_state_arrays`
+        puts them back."""
+        arrays = {name: value[: self.n_episodes] for name, value in self._state_targets().items()}
+        return {**arrays, "position": np.array([self.pos, self.full])}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Replace the stored episodes by those of :meth:`state_arrays` (of a buffer built with the same arguments);
+        the episodes in progress are dropped.
+
+        :raises ValueError: an array is missing, extra or of another shape than this buffer stores
+        """
+        pos, full = (int(value) for value in arrays["position"])
+        used = self.buffer_size if full else pos
+        targets = self._state_targets()
+        if set(arrays) - {"position"} != set(targets):
+            raise ValueError(f"the saved replay holds {sorted(arrays)}, this buffer stores {sorted([*targets, 'position'])}")
+        for name, target in targets.items():
+            value = np.asarray(arrays[name])
+            if value.shape != (used, *target.shape[1:]):
+                raise ValueError(f"the saved replay's {name!r} has shape {value.shape}, expected {(used, *target.shape[1:])}")
+            target[:used] = value
+        self.pos, self.full = pos, bool(full)
+        self.discard_in_progress()
+
+    def _state_targets(self) -> dict[str, np.ndarray]:
+        """The arrays :meth:`state_arrays` saves, whole, by name (their first ``n_episodes`` slots are saved)."""
+        targets = {f"observations.{key}": value for key, value in self.observations.items()}
+        targets.update(actions=self.actions, rewards=self.rewards, terminated=self.terminated)
+        targets.update(lengths=self.lengths, writes=self.writes)
+        if self.agent_rewards is not None:
+            targets["agent_rewards"] = self.agent_rewards
+        return targets
+
     def _check_finite(self, values: dict[str, np.ndarray | None]) -> None:
         """Raise if a reward or an observation is NaN or infinite (it would turn the networks' weights NaN)."""
         for name, value in values.items():
@@ -313,6 +348,20 @@ class PrioritizedEpisodeReplayBuffer(EpisodeReplayBuffer):
     def __setstate__(self, state: dict) -> None:
         """Unpickle, also a buffer saved before it held its importance-sampling exponent (the old default)."""
         super().__setstate__({"beta": 0.4, **state})
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {**super().state_arrays(), "max_priority": np.array(self.max_priority)}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        arrays = dict(arrays)
+        if "max_priority" not in arrays:
+            raise ValueError("the saved replay has no 'max_priority': it is not a prioritised buffer's")
+        max_priority = float(arrays.pop("max_priority"))
+        super().load_state_arrays(arrays)
+        self.max_priority = max_priority
+
+    def _state_targets(self) -> dict[str, np.ndarray]:
+        return {**super()._state_targets(), "priorities": self.priorities}
 
     def _store(self, envs: np.ndarray) -> None:
         slots = (self.pos + np.arange(envs.size)) % self.buffer_size

@@ -89,6 +89,19 @@ class RewardTransform:
     def observe(self, rewards: np.ndarray) -> None:
         """Called with the env's rewards of every step collected, ``(n_envs,)`` (the default ignores them)."""
 
+    def state(self) -> dict[str, float]:
+        """What the transform has learnt from the rewards observed, as numbers (the default: nothing), for a
+        checkpoint that is data (:mod:`sb3_gaxnet.common.checkpoints`); :meth:`load_state` puts it back."""
+        return {}
+
+    def load_state(self, state: dict[str, float]) -> None:
+        """Take back a :meth:`state`.
+
+        :raises ValueError: ``state`` holds other entries than :meth:`state` gives
+        """
+        if set(state) != set(self.state()):
+            raise ValueError(f"{self!r} keeps {sorted(self.state())}, the saved state holds {sorted(state)}")
+
     def loss_coef(self) -> float:
         """The transform's coefficient as the loss takes it (:meth:`apply`'s ``coef``; by default :attr:`coef`)."""
         return self.coef
@@ -185,6 +198,21 @@ class RewardScale(RewardTransform):
 
     def observe(self, rewards: np.ndarray) -> None:
         self.statistics.update(np.asarray(rewards, dtype=np.float64).reshape(-1))
+
+    def state(self) -> dict[str, float]:
+        statistics, target_coef = self.statistics, math.nan if self.target_coef is None else self.target_coef
+        return {
+            "mean": float(statistics.mean),
+            "var": float(statistics.var),
+            "count": float(statistics.count),
+            "target_coef": target_coef,
+        }
+
+    def load_state(self, state: dict[str, float]) -> None:
+        super().load_state(state)
+        self.statistics.mean, self.statistics.var = np.array(float(state["mean"])), np.array(float(state["var"]))
+        self.statistics.count = float(state["count"])
+        self.target_coef = None if math.isnan(state["target_coef"]) else float(state["target_coef"])
 
     @property
     def sigma(self) -> float:

@@ -35,15 +35,15 @@ from sb3_gaxnet.gaxnet_qmix.arguments import (
 from sb3_gaxnet.gaxnet_qmix.policies import AttentionPolicy, GAXNetPolicy, MultiAgentQPolicy, RNNPolicy
 from sb3_gaxnet.gaxnet_qmix.rollouts import RolloutCollection
 from sb3_gaxnet.gaxnet_qmix.targets import LearningRule
+from sb3_gaxnet.gaxnet_qmix.training_state import TrainingState
 from sb3_gaxnet.gaxnet_qmix.update import UpdateProtocol
 
 SelfGAXNetQMIX = TypeVar("SelfGAXNetQMIX", bound="GAXNetQMIX")
 
 
-class GAXNetQMIX(RolloutCollection, UpdateProtocol, OffPolicyAlgorithm):
-    """GAXNet-QMIX: recurrent agents that attend to their neighbours and exchange attention weights
-    (semantic representations), trained with a monotonic QMIX mixer for centralised training and
-    decentralised execution.
+class GAXNetQMIX(RolloutCollection, UpdateProtocol, TrainingState, OffPolicyAlgorithm):
+    """GAXNet-QMIX: recurrent agents that attend to their neighbours and exchange attention weights (semantic
+    representations), trained with a monotonic QMIX mixer for centralised training and decentralised execution.
 
     Paper: "Attention-based Reinforcement Learning for Real-Time UAV Semantic Communication",
     Yun et al. (2021), https://arxiv.org/abs/2105.10716; the mixer and the learning rule are

@@ -6,7 +6,8 @@ The tasks are the UAV task's variants (``--variants``, default ``paper``) or any
 env steps; without a budget option a run gets its task's default. Each run
 (:mod:`sb3_gaxnet.reproduce.runs`) goes to ``<out>/<variant>/<hparams>/<learner>/seed_<k>/``. A
 finished run with the same identity is not redone; a finished run with another identity is refused
-with the differences named (``--force`` reruns it); an unfinished one restarts from scratch. Runs
+with the differences named (``--force`` reruns it); an unfinished one goes on from its last checkpoint
+(:func:`~sb3_gaxnet.reproduce.runs.run_one`; ``--restart`` starts it from scratch, as ``--population`` does). Runs
 execute in parallel worker processes, one torch thread each; the workers exit when the main
 process dies. Then ``results.md``, ``results.csv``, ``seeds.csv`` and ``figures/`` (with the UAV
 task, ``paper_comparison.md`` too; :mod:`sb3_gaxnet.reproduce.reports`) are written from exactly the
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import dataclasses
+import functools
 import multiprocessing
 import os
 import sys
@@ -122,6 +124,9 @@ def parse_args(argv: list[str] | None = None, command: Command = BENCHMARK) -> a
         "final_low, final_high, best, drop_from_best, hparams)",
     )
     parser.add_argument("--force", action="store_true", help="rerun finished runs whose settings differ")
+    parser.add_argument(
+        "--restart", action="store_true", help="start unfinished runs from scratch (default: go on from their checkpoint)"
+    )
     parser.add_argument(
         "--smoke", action="store_true", help="a tiny budget to check the pipeline (options given explicitly still apply)"
     )
@@ -229,7 +234,7 @@ def main(argv: list[str] | None = None, command: Command = BENCHMARK) -> None:
         if args.population:
             run_all(populations_of(todo), args.workers, run_batch)
         else:
-            run_all(todo, args.workers)
+            run_all(todo, args.workers, functools.partial(run_one, resume=not args.restart))
     groups = []
     for variant in args.variants:
         for hparams in args.hparams:

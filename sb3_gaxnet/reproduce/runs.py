@@ -17,18 +17,17 @@ the one asked for; :func:`check_done` says what differs otherwise.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import shlex
 import time
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+import torch
 
+from sb3_gaxnet.common.checkpoints import load_checkpoint, restore_checkpoint, save_checkpoint
 from sb3_gaxnet.common.save_util import atomic_save
 from sb3_gaxnet.reproduce.learners import (
     DERIVED,
@@ -42,6 +41,7 @@ from sb3_gaxnet.reproduce.learners import (
     is_trained,
     value_actor,
 )
+from sb3_gaxnet.reproduce.periodic import PeriodicEvaluation, TrainingClock
 from sb3_gaxnet.tasks import Task, get_task
 from sb3_gaxnet.zoo import load_hyperparams
 
@@ -57,6 +57,10 @@ VARIANTS = {
 #: None for no file: ``defaults``, the constructors' defaults (``GAXNetQMIX(env)``, ``PPO(policy, env)``) with only the
 #: learner's policy given.
 HPARAMS = {"paper": "", "fast": "_fast", "tuned": "_tuned", "defaults": None}
+#: A trained run's training checkpoint (:mod:`sb3_gaxnet.common.checkpoints`), to continue from if it is stopped.
+CHECKPOINT = "checkpoint.pt"
+#: Wall seconds between a run's checkpoints (taken at evaluations; writing one costs about a second per 100 MB of replay).
+CHECKPOINT_SECONDS = 600.0
 EVAL_SEED = 10_000  # evaluation episodes are seeded apart from every training seed
 FINAL_SEED = 20_000
 
@@ -237,39 +241,80 @@ def _command(spec: RunSpec) -> str:
     return "python -m sb3_gaxnet.reproduce " + " ".join(shlex.quote(a) for a in arguments)
 
 
-def _start_run(spec: RunSpec) -> dict[str, Any]:
-    """Prepare a run's folder (a rerun is unfinished until it ends) and write its command and config; its identity."""
+def _start_run(spec: RunSpec, resuming: bool = False) -> dict[str, Any]:
+    """Prepare a run's folder (a rerun is unfinished until it ends; a fresh start drops an old checkpoint and the
+    monitor files of its continuations) and write its command and config; its identity."""
     path = spec.path
     (path / "summary.json").unlink(missing_ok=True)
     path.mkdir(parents=True, exist_ok=True)
+    if not resuming:
+        for stale in [path / CHECKPOINT, *path.glob("resumed_*.monitor.csv")]:
+            stale.unlink(missing_ok=True)
     identity = spec.identity()
     (path / "command.txt").write_text(_command(spec) + "\n")
     write_json(path / "config.json", {**identity, "out": spec.out})
     return identity
 
 
-def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Train (unless a reference) and evaluate one learner x seed from scratch; returns its summary."""
-    import torch
+def resumable_checkpoint(spec: RunSpec) -> dict[str, Any] | None:
+    """The checkpoint an unfinished run ``spec`` continues from (:data:`CHECKPOINT` in its folder, read as data:
+    :func:`~sb3_gaxnet.common.checkpoints.load_checkpoint`), or None: there is none, it cannot be read, or it is
+    of a run with another identity (each said on stdout)."""
+    path = spec.path / CHECKPOINT
+    if not path.exists():
+        return None
+    try:
+        state = load_checkpoint(path)
+    except (ValueError, EOFError, RuntimeError) as error:
+        print(f"{path}: cannot continue from it ({error}); starting afresh", flush=True)
+        return None
+    if state["extra"].get("identity") != spec.identity():
+        print(f"{path} is of a run with other settings; starting afresh", flush=True)
+        return None
+    return state
 
+
+def run_one(spec: RunSpec, resume: bool = True, checkpoint_every: float = CHECKPOINT_SECONDS) -> dict[str, Any]:
+    """Train (unless a reference) and evaluate one learner x seed; returns its summary.
+
+    A trained run writes :data:`CHECKPOINT` at an evaluation once ``checkpoint_every`` wall seconds have passed
+    since the last (its first after that long from the start), and removes it when it finishes. With ``resume`` an
+    unfinished run continues from its checkpoint (:func:`resumable_checkpoint`): the networks, optimiser, replay,
+    counters, evaluations so far and random generators as they were, its envs starting new episodes, seeded afresh,
+    and its monitor log going on in ``resumed_<steps>.monitor.csv`` (SB3's ``load_results`` reads every
+    ``*monitor.csv`` of the folder). Its summary then lists the steps it went on from (``resumed_at``), and its
+    ``wall_time_s`` adds up every part. Without ``resume``, or without a checkpoint, it starts from scratch.
+    """
     torch.set_num_threads(1)
     start = time.time()
-    identity = _start_run(spec)
+    checkpoint = resumable_checkpoint(spec) if resume and is_trained(spec.learner) else None
+    identity = _start_run(spec, resuming=checkpoint is not None)
     task, config = spec.task, spec.config()
+    extra = {"learner": spec.learner, "seed": spec.seed, "identity": identity}
     if is_trained(spec.learner):
         params = spec.hyperparams()
-        model, actor = build_learner(spec.learner, params, spec.seed, config, str(spec.path / "monitor.csv"), spec.env_id)
+        saved = {} if checkpoint is None else checkpoint["extra"]
+        monitor = "monitor.csv" if checkpoint is None else f"resumed_{checkpoint['num_timesteps']}.monitor.csv"
+        model, actor = build_learner(spec.learner, params, spec.seed, config, str(spec.path / monitor), spec.env_id)
         entries = entries_per_copy(model, params)
+        callback = _EvaluationCallback(spec, config, actor, entries, checkpoint_every=checkpoint_every, started=start)
+        if checkpoint is not None:
+            callback.resume(model, checkpoint)
+            extra["resumed_at"] = callback.resumed_at
         model.learn(
-            task.joint_steps(spec.budget, config) * entries, callback=_EvaluationCallback(spec, config, actor, entries)
+            task.joint_steps(spec.budget, config) * entries - model.num_timesteps,
+            callback=callback,
+            reset_num_timesteps=checkpoint is None,
         )
         policy = actor(model)
+        start -= saved.get("wall_time_s", 0.0)
     else:
         episodes = range(FINAL_SEED, FINAL_SEED + spec.final_episodes)
         policy = task.references[spec.learner].make(config, spec.seed, episodes)
     result = task.evaluate(policy, spec.final_episodes, FINAL_SEED, config)
-    extra = {"wall_time_s": time.time() - start, "learner": spec.learner, "seed": spec.seed, "identity": identity}
-    return _save_result(spec.path, result, extra)
+    summary = _save_result(spec.path, result, {"wall_time_s": time.time() - start, **extra})
+    (spec.path / CHECKPOINT).unlink(missing_ok=True)
+    return summary
 
 
 def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
@@ -277,8 +322,6 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     :class:`~sb3_gaxnet.Population`; each run's files are those :func:`run_one` writes (replica k is the run
     of its seed alone), with the population's wall time and training seconds divided among them. Returns
     their summaries."""
-    import torch
-
     different = {(spec.learner, spec.variant, spec.hparams, spec.overrides, spec.budget) for spec in specs}
     if len(different) != 1 or not is_trained(specs[0].learner) or specs[0].learner in PPO_LEARNERS:
         raise ValueError(f"a population trains one value learner's runs that differ only in seed, got {sorted(different)}")
@@ -300,97 +343,46 @@ def run_population(specs: list[RunSpec]) -> list[dict[str, Any]]:
     return summaries
 
 
-class TrainingClock:
-    """Training seconds: the wall time since the first :meth:`start`, less the time spent inside
-    :meth:`paused`, divided by ``share`` (the replicas of a population, which train at once and share one clock)."""
-
-    def __init__(self, share: int = 1) -> None:
-        self.share = share
-        self._started: float | None = None
-        self._paused = 0.0
-
-    def start(self) -> None:
-        if self._started is None:
-            self._started = time.perf_counter()
-
-    @contextlib.contextmanager
-    def paused(self) -> Iterator[None]:
-        begin = time.perf_counter()
-        try:
-            yield
-        finally:
-            self._paused += time.perf_counter() - begin
-
-    @property
-    def seconds(self) -> float:
-        return (time.perf_counter() - self._started - self._paused) / self.share
-
-
-class PeriodicEvaluation(BaseCallback):
-    """Calls ``evaluation(progress)`` each time the training progress passes a multiple of ``every`` and
-    when it reaches ``budget``, and once at the start if ``at_start``; ``progress`` counts ``unit``:
-
-    * ``"episodes"``: training episodes completed (an episode counts when it ends in a VecEnv entry,
-      divided by ``agents_per_entry``: PPO's VecEnv has one entry per agent);
-    * ``"steps"``: joint env steps, SB3's ``num_timesteps`` divided by ``agents_per_entry``.
-
-    Whatever the unit, :attr:`episodes` and :attr:`steps` count both, and :attr:`clock` the training
-    seconds, without the time spent in evaluations (a population's callbacks may share one clock).
-    """
+class _EvaluationCallback(PeriodicEvaluation):
+    """Greedy evaluation (and an atomic checkpoint of the model) at the start, every ``eval_every`` and at the end of the
+    budget; a training checkpoint (:data:`CHECKPOINT`) at an evaluation before the end once ``checkpoint_every`` wall
+    seconds have passed since the last one (or since ``started``, the run's start)."""
 
     def __init__(
         self,
-        every: int,
-        budget: int,
+        spec: RunSpec,
+        config: Any,
+        actor,
         agents_per_entry: int,
-        evaluation: Callable[[int], None],
-        at_start: bool = False,
-        unit: str = "episodes",
         clock: TrainingClock | None = None,
+        checkpoint_every: float | None = None,
+        started: float | None = None,
     ) -> None:
-        super().__init__()
-        self.every, self.budget, self.agents_per_entry = every, budget, agents_per_entry
-        self.evaluation, self.at_start, self.unit = evaluation, at_start, unit
-        self.clock = TrainingClock() if clock is None else clock
-        self.episodes, self.last, self.evaluated = 0, 0, -1
-
-    @property
-    def steps(self) -> int:
-        return self.num_timesteps // self.agents_per_entry
-
-    @property
-    def progress(self) -> int:
-        return self.episodes if self.unit == "episodes" else self.steps
-
-    def _evaluate(self) -> None:
-        self.evaluated = self.progress
-        with self.clock.paused():
-            self.evaluation(self.progress)
-
-    def _on_training_start(self) -> None:
-        self.clock.start()
-        self.last = self.progress
-        if self.at_start:
-            self._evaluate()
-
-    def _on_step(self) -> bool:
-        self.episodes += int(np.sum(self.locals["dones"])) // self.agents_per_entry
-        before, now = self.last, self.progress
-        self.last = now
-        # once per period, and once on reaching the budget: an algorithm may step on past it (PPO ends its rollout)
-        if (now // self.every > before // self.every or before < self.budget <= now) and self.evaluated != now:
-            self._evaluate()
-        return True
-
-
-class _EvaluationCallback(PeriodicEvaluation):
-    """Greedy evaluation (and an atomic checkpoint) at the start, every ``eval_every`` and at the end of the budget."""
-
-    def __init__(self, spec: RunSpec, config: Any, actor, agents_per_entry: int, clock: TrainingClock | None = None) -> None:
         every, budget, unit = spec.eval_every, spec.budget, spec.task.unit
         super().__init__(every, budget, agents_per_entry, self._save_evaluation, at_start=True, unit=unit, clock=clock)
-        self.spec, self.config, self.actor = spec, config, actor
+        self.spec, self.config, self.actor, self.checkpoint_every = spec, config, actor, checkpoint_every
         self.records: dict[str, list] = {"iterations": [], "timesteps": [], "seconds": [], "returns": []}
+        self.started = self.checkpointed = time.time() if started is None else started
+        self.wall_before = 0.0  # wall seconds of the run's earlier parts (a resumed run's)
+        self.resumed_at: list[int] = []
+
+    def resume(self, model, checkpoint: dict[str, Any]) -> None:
+        """Put a :func:`resumable_checkpoint` back into ``model`` (built for the run, not trained yet) and this
+        callback: the run goes on from the evaluation it was written at, its envs seeded afresh."""
+        steps = int(checkpoint["num_timesteps"])
+        model.set_random_seed(int(np.random.SeedSequence([self.spec.seed, steps]).generate_state(1)[0] >> 1))
+        saved = restore_checkpoint(model, checkpoint)
+        records = saved["records"]
+        self.records = {key: list(records[key]) for key in ("iterations", "timesteps", "seconds")}
+        self.records["returns"] = list(records["returns"].numpy())
+        self.episodes, self.at_start = saved["episodes"], False
+        self.clock.resume_from(self.records["seconds"][-1])
+        self.wall_before, self.resumed_at = saved["wall_time_s"], [*saved["resumed_at"], steps // self.agents_per_entry]
+        self.evaluated = self.episodes if self.unit == "episodes" else steps // self.agents_per_entry
+        self._write_evaluations()
+
+    def _write_evaluations(self) -> None:
+        np.savez(self.spec.path / "evaluations.npz", **{key: np.array(values) for key, values in self.records.items()})
 
     def _save_evaluation(self, progress: int) -> None:
         seconds = self.clock.seconds
@@ -398,7 +390,15 @@ class _EvaluationCallback(PeriodicEvaluation):
         for key, value in zip(self.records, (self.episodes, self.steps, seconds, result.returns)):
             self.records[key].append(value)
         path = self.spec.path
-        np.savez(path / "evaluations.npz", **{key: np.array(values) for key, values in self.records.items()})
+        self._write_evaluations()
         self.model.save(path / "model.zip")
         progress_file = {"iteration": self.episodes, "timesteps": self.steps, "return": float(result.returns.mean())}
         write_json(path / "progress.json", progress_file)
+        now = time.time()
+        if self.checkpoint_every is not None and now - self.checkpointed >= self.checkpoint_every and progress < self.budget:
+            self.checkpointed = now
+            records = {key: self.records[key] for key in ("iterations", "timesteps", "seconds")}
+            records["returns"] = torch.as_tensor(np.array(self.records["returns"]))
+            extra = {"identity": self.spec.identity(), "records": records, "episodes": self.episodes}
+            extra.update(wall_time_s=self.wall_before + now - self.started, resumed_at=self.resumed_at)
+            save_checkpoint(path / CHECKPOINT, self.model, extra)

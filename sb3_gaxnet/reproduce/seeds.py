@@ -9,7 +9,8 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 from sb3_gaxnet.reproduce.learners import PPO_LEARNERS, build_learner, build_population, entries_per_copy, value_actor
-from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED, PeriodicEvaluation, TrainingClock
+from sb3_gaxnet.reproduce.periodic import PeriodicEvaluation, TrainingClock
+from sb3_gaxnet.reproduce.runs import EVAL_SEED, FINAL_SEED
 from sb3_gaxnet.tasks import get_task
 
 

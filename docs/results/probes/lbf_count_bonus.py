@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_gaxnet import QMIX
 from sb3_gaxnet.lbf import FORAGING_ID
-from sb3_gaxnet.reproduce.runs import PeriodicEvaluation
+from sb3_gaxnet.reproduce.periodic import PeriodicEvaluation
 from sb3_gaxnet.tasks import evaluate_returns
 
 
