@@ -370,7 +370,8 @@ class _EvaluationCallback(PeriodicEvaluation):
         """Put a :func:`resumable_checkpoint` back into ``model`` (built for the run, not trained yet) and this
         callback: the run goes on from the evaluation it was written at, its envs seeded afresh."""
         steps = int(checkpoint["num_timesteps"])
-        model.set_random_seed(int(np.random.SeedSequence([self.spec.seed, steps]).generate_state(1)[0] >> 1))
+        fresh_seed = int(np.random.SeedSequence([self.spec.seed, steps]).generate_state(1)[0] >> 1)  # the envs add their index
+        model.set_random_seed(fresh_seed)
         saved = restore_checkpoint(model, checkpoint)
         records = saved["records"]
         self.records = {key: list(records[key]) for key in ("iterations", "timesteps", "seconds")}
