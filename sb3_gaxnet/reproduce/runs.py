@@ -282,7 +282,8 @@ def run_one(spec: RunSpec, resume: bool = True, checkpoint_every: float = CHECKP
     unfinished run continues from its checkpoint (:func:`resumable_checkpoint`): the networks, optimiser, replay,
     counters, evaluations so far and random generators as they were, its envs starting new episodes, seeded afresh,
     and its monitor log going on in ``resumed_<steps>.monitor.csv`` (SB3's ``load_results`` reads every
-    ``*monitor.csv`` of the folder). Its summary then lists the steps it went on from (``resumed_at``), and its
+    ``*monitor.csv`` of the folder; the earlier ones keep the episodes played after the checkpoint, which the model
+    did not learn from). Its summary then lists the steps it went on from (``resumed_at``), and its
     ``wall_time_s`` adds up every part. Without ``resume``, or without a checkpoint, it starts from scratch.
     """
     torch.set_num_threads(1)
