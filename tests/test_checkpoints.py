@@ -140,8 +140,10 @@ def test_a_stopped_run_goes_on_from_its_checkpoint(tmp_path, monkeypatch, learne
     assert (spec.path / "resumed_0.monitor.csv").exists() and len(load_results(str(spec.path))) >= 30
 
 
-def test_a_run_goes_on_from_a_later_checkpoint_and_restart_starts_afresh(tmp_path, monkeypatch):
-    argv = ["--smoke", "--learners", "vdn", "--seeds", "1", "--episodes", "30", "--out", str(tmp_path)]
+@pytest.mark.parametrize("learner", ["vdn", "ps_ppo"])
+def test_a_run_goes_on_from_a_later_checkpoint_and_restart_starts_afresh(tmp_path, monkeypatch, learner):
+    """Counted in joint env steps whatever the learner (SB3's PPO counts one step per agent on its VecEnv)."""
+    argv = ["--smoke", "--learners", learner, "--seeds", "1", "--episodes", "30", "--out", str(tmp_path)]
     (spec,) = cli.specs_of(cli.parse_args(argv))
     save, calls = runs.save_checkpoint, []
 
@@ -155,9 +157,15 @@ def test_a_run_goes_on_from_a_later_checkpoint_and_restart_starts_afresh(tmp_pat
     with pytest.raises(_Stop):
         run_one(spec, checkpoint_every=0.0)
     monkeypatch.undo()
-    state = load_checkpoint(spec.path / CHECKPOINT)
-    assert state["extra"]["records"]["iterations"] == [0, 10] and state["extra"]["episodes"] == 10
-    assert run_one(spec, checkpoint_every=0.0)["resumed_at"] == [200]  # joint steps: 10 episodes of 20 steps
+    saved = load_checkpoint(spec.path / CHECKPOINT)["extra"]
+    records = saved["records"]
+    if learner == "vdn":
+        assert records["iterations"] == [0, 10]  # (PPO evaluates when its rollout ends, past 10 episodes)
+    episodes, steps = records["iterations"][-1], records["timesteps"][-1]
+    assert len(records["iterations"]) == 2 and episodes >= 10 and saved["episodes"] == episodes
+    assert steps == 20 * episodes  # the UAV task's episodes are 20 joint steps
+    assert run_one(spec, checkpoint_every=0.0)["resumed_at"] == [steps]
+    assert [path.name for path in spec.path.glob("resumed_*.monitor.csv")] == [f"resumed_{steps}.monitor.csv"]
 
     _stopped_after_first_checkpoint(spec, monkeypatch)
     cli.main([*argv, "--restart", "--workers", "1"])

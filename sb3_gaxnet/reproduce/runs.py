@@ -274,6 +274,12 @@ def resumable_checkpoint(spec: RunSpec) -> dict[str, Any] | None:
     return state
 
 
+def _checkpoint_steps(checkpoint: dict[str, Any]) -> int:
+    """The joint env steps of the run at its checkpoint (those of the evaluation it was written at; SB3's
+    ``num_timesteps`` counts one per agent on PPO's per-agent VecEnv)."""
+    return int(checkpoint["extra"]["records"]["timesteps"][-1])
+
+
 def run_one(spec: RunSpec, resume: bool = True, checkpoint_every: float = CHECKPOINT_SECONDS) -> dict[str, Any]:
     """Train (unless a reference) and evaluate one learner x seed; returns its summary.
 
@@ -294,8 +300,7 @@ def run_one(spec: RunSpec, resume: bool = True, checkpoint_every: float = CHECKP
     extra = {"learner": spec.learner, "seed": spec.seed, "identity": identity}
     if is_trained(spec.learner):
         params = spec.hyperparams()
-        saved = {} if checkpoint is None else checkpoint["extra"]
-        monitor = "monitor.csv" if checkpoint is None else f"resumed_{checkpoint['num_timesteps']}.monitor.csv"
+        monitor = "monitor.csv" if checkpoint is None else f"resumed_{_checkpoint_steps(checkpoint)}.monitor.csv"
         model, actor = build_learner(spec.learner, params, spec.seed, config, str(spec.path / monitor), spec.env_id)
         entries = entries_per_copy(model, params)
         callback = _EvaluationCallback(spec, config, actor, entries, checkpoint_every=checkpoint_every, started=start)
@@ -308,7 +313,7 @@ def run_one(spec: RunSpec, resume: bool = True, checkpoint_every: float = CHECKP
             reset_num_timesteps=checkpoint is None,
         )
         policy = actor(model)
-        start -= saved.get("wall_time_s", 0.0)
+        start -= callback.wall_before
     else:
         episodes = range(FINAL_SEED, FINAL_SEED + spec.final_episodes)
         policy = task.references[spec.learner].make(config, spec.seed, episodes)
@@ -370,7 +375,7 @@ class _EvaluationCallback(PeriodicEvaluation):
     def resume(self, model, checkpoint: dict[str, Any]) -> None:
         """Put a :func:`resumable_checkpoint` back into ``model`` (built for the run, not trained yet) and this
         callback: the run goes on from the evaluation it was written at, its envs seeded afresh."""
-        steps = int(checkpoint["num_timesteps"])
+        steps = _checkpoint_steps(checkpoint)
         fresh_seed = int(np.random.SeedSequence([self.spec.seed, steps]).generate_state(1)[0] >> 1)  # the envs add their index
         model.set_random_seed(fresh_seed)
         saved = restore_checkpoint(model, checkpoint)
@@ -379,8 +384,8 @@ class _EvaluationCallback(PeriodicEvaluation):
         self.records["returns"] = list(records["returns"].numpy())
         self.episodes, self.at_start = saved["episodes"], False
         self.clock.resume_from(self.records["seconds"][-1])
-        self.wall_before, self.resumed_at = saved["wall_time_s"], [*saved["resumed_at"], steps // self.agents_per_entry]
-        self.evaluated = self.episodes if self.unit == "episodes" else steps // self.agents_per_entry
+        self.wall_before, self.resumed_at = saved["wall_time_s"], [*saved["resumed_at"], steps]
+        self.evaluated = self.episodes if self.unit == "episodes" else steps  # (progress, before the model is bound)
         self._write_evaluations()
 
     def _write_evaluations(self) -> None:
